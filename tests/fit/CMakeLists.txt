@@ -1,0 +1,16 @@
+# Model equations: fits, the paper's built-in models, derived quantities,
+# transfer. test_fit_* need no DEM; test_fit_dem runs short real DEM jobs.
+foreach(t test_fit test_models test_transfer)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.c)
+    add_executable(${t} ${t}.c)
+    target_link_libraries(${t} PRIVATE millsim_core ms_check)
+    add_test(NAME ${t} COMMAND ${t})
+    set_tests_properties(${t} PROPERTIES LABELS "core;fit" TIMEOUT 60)
+  endif()
+endforeach()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_fit_dem.c)
+  add_executable(test_fit_dem test_fit_dem.c)
+  target_link_libraries(test_fit_dem PRIVATE millsim_core ms_check)
+  add_test(NAME test_fit_dem COMMAND test_fit_dem)
+  set_tests_properties(test_fit_dem PROPERTIES LABELS "core;fit;dem" TIMEOUT 120)
+endif()
