@@ -1,0 +1,54 @@
+/*
+ * codec.h — JSON <-> core structs (jansson). Shared by the `millsim`
+ * command and the `millsimd` daemon, so a job gives the same JSON through
+ * either door. No physics here: ranges are checked by ms_spec_resolve().
+ */
+#ifndef MILLSIM_CODEC_H
+#define MILLSIM_CODEC_H
+
+#include <jansson.h>
+#include <stddef.h>
+
+#include "millsim.h"
+
+/* Where a spec problem was found: JSON path of the field
+ * ("contact.restitution",
+ * "" for the document) and a one-line message naming the allowed values. */
+struct codec_error {
+    char field[128];
+    char message[256];
+};
+
+/*
+ * Parse a job spec object (DESIGN.md §3): start from the mill's defaults,
+ * apply the given fields, reject unknown fields, wrong types, non-finite
+ * numbers, then ms_spec_resolve(). On success *out is resolved.
+ * Returns 0 on success, -1 with *err filled.
+ */
+int codec_spec_from_json(const json_t *obj, struct ms_spec *out,
+                         struct codec_error *err);
+
+/* The resolved spec as JSON (every field, defaults filled in). New ref. */
+json_t *codec_spec_to_json(const struct ms_spec *spec);
+
+/* Canonical text of a resolved spec (sorted keys, compact, %.17g reals):
+ * identical specs give identical bytes. Caller frees with free(). */
+char *codec_spec_canonical(const struct ms_spec *spec);
+
+/* The result object of DESIGN.md §3. New reference. */
+json_t *codec_result_to_json(const struct ms_result *res);
+
+/*
+ * Read back a result written by codec_result_to_json() (the daemon stores
+ * results as JSON; fits read them). Absent fields and null read as NAN
+ * (integers as 0), so older rows still load; a wrong type, or spectrum
+ * arrays of the wrong length, is an error. Unknown fields are ignored.
+ * Returns 0 with *out written, -1 otherwise (*out untouched).
+ */
+int codec_result_from_json(const json_t *obj, struct ms_result *out);
+
+/* The result's spectrum alone: {"bin_edges_j": [...], "collisions_per_s":
+ * [...]} */
+json_t *codec_spectrum_to_json(const struct ms_result *res);
+
+#endif /* MILLSIM_CODEC_H */
