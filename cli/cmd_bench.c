@@ -1,0 +1,298 @@
+/*
+ * cmd_bench.c — `millsim bench`: DEM throughput in particle-steps/s.
+ *
+ * Cases (all Emax kinematics at 800 rpm, 5 or 10 mm zirconia media):
+ *   emax-5mm, emax-10mm   the 125 mL oval jar at 0.3 filling (Eq. 3: about
+ *                         338 and 42 media), 1 thread and all cores;
+ *   cyl-300, cyl-10000    5 mm media in cylinders with diameter = length
+ *                         sized so that 300 and 10,000 media are the same
+ *                         0.3 bulk filling (52 mm and 168 mm), to show the
+ *                         cost per particle-step is flat in N.
+ * Windows are short (settle 0.02 s, warm-up 0.02 s, measure 0.1 s; --quick
+ * 0.05 s) and every case is capped at a budget of particle-steps (windows
+ * scaled down together), so the large charge does not take minutes.
+ * The figures come from the core's own performance block.
+ */
+#include "cmds.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "cli.h"
+#include "codec.h"
+#include "millsim.h"
+
+struct bench_case {
+    const char *name;
+    double media_mm;
+    int media_count;    /* 0: filling 0.3 of the mill's own jar */
+    double cylinder_mm; /* > 0: cylinder with diameter = length */
+    int all_cores;      /* run with every core (else one thread) */
+    int full_only;      /* skipped with --quick */
+};
+
+static const struct bench_case cases[] = {
+    {"emax-5mm", 5.0, 0, 0.0, 0, 0},
+    {"emax-5mm", 5.0, 0, 0.0, 1, 0},
+    {"emax-10mm", 10.0, 0, 0.0, 0, 0},
+    {"emax-10mm", 10.0, 0, 0.0, 1, 0},
+    {"cyl-300", 5.0, 300, 52.0, 0, 0},
+    {"cyl-10000", 5.0, 10000, 168.0, 0, 0},
+    {"cyl-10000", 5.0, 10000, 168.0, 1, 1},
+};
+
+#define NCASES (sizeof cases / sizeof cases[0])
+
+struct bench_row {
+    const char *name;
+    int media, threads;
+    unsigned long long steps;
+    double wall_s, pps, ns_per;
+    int ok;
+    char error[400];
+};
+
+static void bench_usage(FILE *f)
+{
+    fprintf(f, "usage: millsim bench [--quick] [--threads N] [--json]\n\n"
+               "Particle-steps per second of the DEM core: Emax 5 mm and 10 mm "
+               "charges at 0.3\nfilling on 1 thread and all cores, and 300 vs "
+               "10,000 media of 5 mm in cylinders\nat the same filling (cost "
+               "per particle-step should be flat).\n\n"
+               "  --quick       shorter windows (measure 0.05 s, smaller "
+               "budget)\n"
+               "  --threads N   thread count of the all-cores rows (default: "
+               "online cores)\n"
+               "  --json        machine-readable output on stdout\n");
+}
+
+/* Spec of a case through the codec, like any job. */
+static int case_spec(const struct bench_case *c, int quick, struct ms_spec *out,
+                     struct codec_error *err)
+{
+    double measure = quick ? 0.05 : 0.1;
+    json_t *o =
+        json_pack("{s:s, s:f, s:f, s:{s:f, s:f, s:f}}", "mill", "emax",
+                  "speed_rpm", 800.0, "media_diameter_mm", c->media_mm, "time",
+                  "settle_s", 0.02, "warmup_s", 0.02, "measure_s", measure);
+    int rc = -1;
+
+    if (o == NULL) {
+        snprintf(err->field, sizeof err->field, "%s", "");
+        snprintf(err->message, sizeof err->message, "out of memory");
+        return -1;
+    }
+    if (c->media_count > 0)
+        json_object_set_new(o, "media_count", json_integer(c->media_count));
+    else
+        json_object_set_new(o, "filling_ratio", json_real(0.3));
+    if (c->cylinder_mm > 0.0)
+        json_object_set_new(o, "chamber",
+                            json_pack("{s:s, s:f, s:f}", "shape", "cylinder",
+                                      "diameter_mm", c->cylinder_mm,
+                                      "length_mm", c->cylinder_mm));
+    rc = codec_spec_from_json(o, out, err);
+    json_decref(o);
+    return rc;
+}
+
+/* Scale the three windows down together so the case fits the budget. */
+static void cap_budget(struct ms_spec *s, double budget)
+{
+    double ps = ms_spec_particle_steps(s);
+
+    if (!(ps > budget))
+        return;
+    double f = budget / ps;
+    s->time.settle_s *= f;
+    s->time.warmup_s *= f;
+    s->time.measure_s *= f;
+}
+
+static void run_case(const struct bench_case *c, int quick, int threads,
+                     double budget, struct bench_row *row)
+{
+    struct ms_spec spec;
+    struct ms_result res;
+    struct codec_error cerr;
+    char msg[256] = "";
+
+    memset(row, 0, sizeof *row);
+    row->name = c->name;
+    row->threads = threads;
+    if (case_spec(c, quick, &spec, &cerr) != 0) {
+        snprintf(row->error, sizeof row->error, "%s%s%s", cerr.field,
+                 cerr.field[0] ? ": " : "", cerr.message);
+        return;
+    }
+    cap_budget(&spec, budget);
+    if (ms_spec_resolve(&spec, msg, sizeof msg) != MS_OK) {
+        snprintf(row->error, sizeof row->error, "%s", msg);
+        return;
+    }
+    row->media = spec.media_count;
+    struct ms_run_opts opts = {.threads = threads};
+    ms_err rc = ms_run(&spec, &opts, &res, msg, sizeof msg);
+    if (rc != MS_OK) {
+        snprintf(row->error, sizeof row->error, "%s%s%s", ms_strerror(rc),
+                 msg[0] ? ": " : "", msg);
+        return;
+    }
+    row->media = res.media_count;
+    row->steps = (unsigned long long)res.performance.steps;
+    row->wall_s = res.performance.wall_s;
+    row->pps = res.performance.particle_steps_per_s;
+    if (!(row->pps > 0.0) && row->wall_s > 0.0)
+        row->pps = (double)row->steps * row->media / row->wall_s;
+    row->ns_per = row->pps > 0.0 ? 1e9 / row->pps : NAN;
+    row->ok = 1;
+}
+
+static json_t *num_or_null(double d)
+{
+    return isfinite(d) ? json_real(d) : json_null();
+}
+
+static int print_json(const struct bench_row *rows, size_t n, int cores,
+                      double budget)
+{
+    json_t *arr = json_array();
+    json_t *o =
+        json_pack("{s:s, s:i, s:f, s:o}", "version", MS_VERSION, "cores", cores,
+                  "budget_particle_steps", budget, "cases", arr);
+    int rc = -1;
+
+    if (o == NULL)
+        return -1;
+    for (size_t i = 0; i < n; i++) {
+        const struct bench_row *r = &rows[i];
+        json_t *e = json_pack(
+            "{s:s, s:i, s:i, s:I, s:o, s:o, s:o, s:o}", "case", r->name,
+            "media", r->media, "threads", r->threads, "steps",
+            (json_int_t)r->steps, "wall_s", num_or_null(r->wall_s),
+            "particle_steps_per_s", num_or_null(r->ok ? r->pps : NAN),
+            "ns_per_particle_step", num_or_null(r->ok ? r->ns_per : NAN),
+            "error", r->ok ? json_null() : json_string(r->error));
+        if (e == NULL || json_array_append_new(arr, e) != 0)
+            goto out;
+    }
+    if (json_dumpf(o, stdout, JSON_INDENT(2) | JSON_REAL_PRECISION(10)) != 0)
+        goto out;
+    fputc('\n', stdout);
+    rc = 0;
+out:
+    json_decref(o);
+    return rc;
+}
+
+static void print_table(const struct bench_row *rows, size_t n, int cores,
+                        double budget)
+{
+    printf("millsim %s bench: %d core%s, budget %.3g particle-steps per "
+           "case\n\n",
+           MS_VERSION, cores, cores == 1 ? "" : "s", budget);
+    printf("%-10s %7s %7s %10s %9s %16s %10s\n", "case", "media", "threads",
+           "steps", "wall s", "particle-steps/s", "ns/p-step");
+    for (size_t i = 0; i < n; i++) {
+        const struct bench_row *r = &rows[i];
+        if (!r->ok) {
+            printf("%-10s %7d %7d  failed: %s\n", r->name, r->media, r->threads,
+                   r->error);
+            continue;
+        }
+        printf("%-10s %7d %7d %10llu %9.3f %16.4g %10.1f\n", r->name, r->media,
+               r->threads, r->steps, r->wall_s, r->pps, r->ns_per);
+    }
+    /* The two ratios the figures of DESIGN.md §7 are about. */
+    for (size_t i = 0; i + 1 < n; i++) {
+        const struct bench_row *a = &rows[i], *b = &rows[i + 1];
+        if (strcmp(a->name, b->name) == 0 && a->ok && b->ok &&
+            a->threads == 1 && b->threads > 1)
+            printf("\n%s: speed-up %.2fx on %d threads", a->name,
+                   b->pps / a->pps, b->threads);
+    }
+    const struct bench_row *small = NULL, *big = NULL;
+    for (size_t i = 0; i < n; i++) {
+        if (rows[i].ok && rows[i].threads == 1 &&
+            strcmp(rows[i].name, "cyl-300") == 0)
+            small = &rows[i];
+        if (rows[i].ok && rows[i].threads == 1 &&
+            strcmp(rows[i].name, "cyl-10000") == 0)
+            big = &rows[i];
+    }
+    if (small != NULL && big != NULL)
+        printf("\ncost per particle-step, 10000 vs 300 media: %.2fx",
+               big->ns_per / small->ns_per);
+    printf("\n");
+}
+
+int cli_cmd_bench(int argc, char **argv)
+{
+    struct cli_args a;
+    struct bench_row rows[NCASES];
+    int quick = 0, want_json = 0;
+    int cores = cli_nprocs();
+    size_t n = 0;
+
+    cli_args_init(&a, argc, argv);
+    while (cli_args_next(&a)) {
+        if (strcmp(a.arg, "--help") == 0 || strcmp(a.arg, "-h") == 0) {
+            bench_usage(stdout);
+            return CLI_EXIT_OK;
+        } else if (strcmp(a.arg, "--quick") == 0 ||
+                   strcmp(a.arg, "--json") == 0) {
+            if (a.inline_value != NULL)
+                return cli_args_no_value(&a);
+            if (a.arg[2] == 'q')
+                quick = 1;
+            else
+                want_json = 1;
+        } else if (strcmp(a.arg, "--threads") == 0) {
+            const char *v = cli_args_value(&a);
+            long long t;
+            if (v == NULL)
+                return CLI_EXIT_USAGE;
+            if (cli_parse_ll(v, &t) != 0 || t < 1 || t > 1024)
+                return cli_usage("--threads: expected an integer in [1, "
+                                 "1024], got '%s'",
+                                 v);
+            cores = (int)t;
+        } else if (cli_args_is_flag(&a)) {
+            return cli_usage("%s: unknown option for bench (see millsim "
+                             "bench --help)",
+                             a.arg);
+        } else {
+            return cli_usage("bench: unexpected argument '%s'", a.arg);
+        }
+    }
+
+    double budget = quick ? 3e7 : 1.2e8;
+    int tty = isatty(STDERR_FILENO);
+    for (size_t i = 0; i < NCASES; i++) {
+        const struct bench_case *c = &cases[i];
+        int threads = c->all_cores ? cores : 1;
+        if ((quick && c->full_only) || (c->all_cores && cores == 1))
+            continue;
+        if (tty) {
+            fprintf(stderr, "\rbench: %-10s %2d thread%s ...   ", c->name,
+                    threads, threads == 1 ? " " : "s");
+            fflush(stderr);
+        }
+        run_case(c, quick, threads, budget, &rows[n++]);
+    }
+    if (tty)
+        fprintf(stderr, "\r%50s\r", "");
+
+    if (want_json) {
+        if (print_json(rows, n, cores, budget) != 0)
+            return cli_fail("cannot write the result");
+    } else {
+        print_table(rows, n, cores, budget);
+    }
+    for (size_t i = 0; i < n; i++)
+        if (!rows[i].ok)
+            return CLI_EXIT_FAIL;
+    return CLI_EXIT_OK;
+}

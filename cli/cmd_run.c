@@ -1,0 +1,482 @@
+/*
+ * cmd_run.c — `millsim run`: one simulation, result on stdout.
+ *
+ * The spec is built exactly as the daemon builds it: the flags and the
+ * --job file are merged into one JSON object (flags win), and that object
+ * goes through codec_spec_from_json(), so a job is validated with the same
+ * rules and messages through either door. Only --threads, --json and the
+ * progress bar are CLI matters; everything else is a spec field.
+ *
+ * Output: --json prints exactly codec_result_to_json() (DESIGN.md §3);
+ * otherwise a readable table. The progress bar goes to stderr, and only
+ * when stderr is a terminal. SIGINT cancels the run through the progress
+ * callback (exit status 130).
+ */
+#include "cmds.h"
+
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "cli.h"
+#include "codec.h"
+#include "millsim.h"
+
+enum flag_type { FLAG_STR, FLAG_NUM, FLAG_INT };
+
+/* A flag that sets one spec field (path "time.warmup_s" = nested). */
+struct spec_flag {
+    const char *flag;
+    const char *path;
+    enum flag_type type;
+    const char *meta;
+    const char *help;
+};
+
+static const struct spec_flag spec_flags[] = {
+    {"--mill", "mill", FLAG_STR, "NAME", "mill: emax | planetary"},
+    {"--speed", "speed_rpm", FLAG_NUM, "RPM", "speed (emax: (0, 2000])"},
+    {"--media", "media_diameter_mm", FLAG_NUM, "MM", "media diameter"},
+    {"--filling", "filling_ratio", FLAG_NUM, "PHI",
+     "filling ratio (0, 1), Eq. 3"},
+    {"--media-count", "media_count", FLAG_INT, "N",
+     "number of media (instead of --filling)"},
+    {"--speed-ratio", "speed_ratio", FLAG_NUM, "K",
+     "planetary: jar speed relative to the disc"},
+    {"--sun-radius", "sun_radius_mm", FLAG_NUM, "MM",
+     "planetary sun radius / emax circle radius"},
+    {"--settle", "time.settle_s", FLAG_NUM, "S", "settling time"},
+    {"--warmup", "time.warmup_s", FLAG_NUM, "S", "warm-up time"},
+    {"--measure", "time.measure_s", FLAG_NUM, "S", "measurement window"},
+    {"--seed", "seed", FLAG_INT, "N", "random seed, [0, 2^53]"},
+};
+
+#define NFLAGS (sizeof spec_flags / sizeof spec_flags[0])
+
+static volatile sig_atomic_t interrupted;
+
+static void on_sigint(int sig)
+{
+    (void)sig;
+    interrupted = 1;
+}
+
+static void run_usage(FILE *f)
+{
+    fprintf(f, "usage: millsim run [options]\n"
+               "       millsim run --mill emax --speed 800 --media 10 "
+               "--filling 0.3 [--json]\n\n"
+               "Run one DEM simulation and print its result.\n\n"
+               "spec fields (override the --job file):\n");
+    for (size_t i = 0; i < NFLAGS; i++) {
+        char lhs[40];
+        snprintf(lhs, sizeof lhs, "%s %s", spec_flags[i].flag,
+                 spec_flags[i].meta);
+        fprintf(f, "  %-20s %s [%s]\n", lhs, spec_flags[i].help,
+                spec_flags[i].path);
+    }
+    fprintf(f, "\nother options:\n"
+               "  --job FILE           job spec JSON (DESIGN.md §3), "
+               "'-' = stdin\n"
+               "  --threads N          OpenMP threads, 0 = all cores "
+               "(default 1: deterministic)\n"
+               "  --json               print the result object as JSON\n"
+               "  --no-progress        no progress bar even on a terminal\n"
+               "  --help               this text\n\n"
+               "Required: mill, speed, media diameter, and filling or media "
+               "count.\nExit status: 0 ok, 1 simulation failed, 2 invalid "
+               "command line or spec,\n130 interrupted.\n");
+}
+
+/* ------------------------------------------------------- building spec */
+
+/* Set path ("a" or "a.b") in obj to v (stolen). */
+static int set_path(json_t *obj, const char *path, json_t *v)
+{
+    const char *dot = strchr(path, '.');
+    char head[32];
+
+    if (v == NULL)
+        return -1;
+    if (dot == NULL)
+        return json_object_set_new(obj, path, v);
+    snprintf(head, sizeof head, "%.*s", (int)(dot - path), path);
+    json_t *sub = json_object_get(obj, head);
+    if (sub == NULL || json_is_null(sub)) {
+        sub = json_object();
+        if (sub == NULL || json_object_set_new(obj, head, sub) != 0) {
+            json_decref(v);
+            return -1;
+        }
+    } else if (!json_is_object(sub)) {
+        /* Leave the file's wrong type for the codec to report. */
+        json_decref(v);
+        return 0;
+    }
+    return json_object_set_new(sub, dot + 1, v);
+}
+
+/* Convert one flag value to JSON; on a type error print and return NULL. */
+static json_t *flag_json(const struct spec_flag *f, const char *text,
+                         int *usage_err)
+{
+    double d;
+    long long n;
+
+    *usage_err = 0;
+    switch (f->type) {
+    case FLAG_STR:
+        return json_string(text);
+    case FLAG_NUM:
+        if (cli_parse_double(text, &d) != 0) {
+            *usage_err = cli_usage("%s: %s: expected a finite number, got "
+                                   "'%s'",
+                                   f->path, f->flag, text);
+            return NULL;
+        }
+        return json_real(d);
+    case FLAG_INT:
+        if (cli_parse_ll(text, &n) != 0) {
+            *usage_err = cli_usage("%s: %s: expected an integer, got '%s'",
+                                   f->path, f->flag, text);
+            return NULL;
+        }
+        return json_integer((json_int_t)n);
+    }
+    return NULL;
+}
+
+static json_t *load_job(const char *path, int *status)
+{
+    json_error_t jerr;
+    json_t *job;
+
+    if (strcmp(path, "-") == 0)
+        job = json_loadf(stdin, JSON_REJECT_DUPLICATES, &jerr);
+    else
+        job = json_load_file(path, JSON_REJECT_DUPLICATES, &jerr);
+    if (job == NULL) {
+        /* jansson's open error already names the file. */
+        if (jerr.line <= 0)
+            *status = cli_usage("--job: %s", jerr.text);
+        else
+            *status = cli_usage("--job %s: line %d column %d: %s", path,
+                                jerr.line, jerr.column, jerr.text);
+        return NULL;
+    }
+    if (!json_is_object(job)) {
+        json_decref(job);
+        *status = cli_usage("--job %s: expected a JSON object", path);
+        return NULL;
+    }
+    return job;
+}
+
+/* ------------------------------------------------------------ progress */
+
+struct progress {
+    int draw;
+    double t0;
+    int last_permille;
+    int drawn;
+};
+
+static double now_s(void)
+{
+    struct timespec ts;
+
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int on_progress(void *ctx, double fraction)
+{
+    struct progress *p = ctx;
+
+    if (interrupted)
+        return 1;
+    if (!p->draw)
+        return 0;
+    if (!(fraction >= 0.0))
+        fraction = 0.0;
+    if (fraction > 1.0)
+        fraction = 1.0;
+    int permille = (int)(fraction * 1000.0);
+    if (permille == p->last_permille)
+        return 0;
+    p->last_permille = permille;
+
+    char bar[31];
+    int full = (int)(fraction * 30.0);
+    for (int i = 0; i < 30; i++)
+        bar[i] = i < full ? '#' : '.';
+    bar[30] = '\0';
+
+    char eta[32] = "--:--";
+    double el = now_s() - p->t0;
+    if (fraction > 0.005) {
+        double left = el * (1.0 - fraction) / fraction;
+        long s = (long)(left + 0.5);
+        snprintf(eta, sizeof eta, "%ld:%02ld", s / 60, s % 60);
+    }
+    fprintf(stderr, "\r[%s] %5.1f%%  ETA %s ", bar, 100.0 * fraction, eta);
+    fflush(stderr);
+    p->drawn = 1;
+    return 0;
+}
+
+static void progress_clear(struct progress *p)
+{
+    if (p->drawn) {
+        fprintf(stderr, "\r%60s\r", "");
+        fflush(stderr);
+    }
+}
+
+/* --------------------------------------------------------------- table */
+
+static void print_table(const struct ms_spec *s, const struct ms_result *r,
+                        int threads)
+{
+    const struct ms_chamber *c = &s->chamber;
+
+    printf("millsim %s: mill %s, %g rpm, %d media of %g mm", MS_VERSION,
+           s->mill, s->speed_rpm, r->media_count, s->media_diameter_mm);
+    if (isfinite(s->filling_ratio))
+        printf(" (filling %.3g)", s->filling_ratio);
+    printf("\n");
+    if (c->shape == MS_SHAPE_OVAL)
+        printf("  chamber  oval %.4g mL: %.4g x %.4g mm section, %.4g mm "
+               "deep\n",
+               c->volume_ml, c->length_mm, c->width_mm, c->depth_mm);
+    else
+        printf("  chamber  cylinder %.4g mL: %.4g mm diameter, %.4g mm "
+               "long\n",
+               c->volume_ml, c->diameter_mm, c->length_mm);
+    printf("  time     settle %g s, warm-up %g s, measured %g s in %d "
+           "batches; dt %.3g s\n",
+           s->time.settle_s, s->time.warmup_s, r->measured_s, r->batches,
+           r->timestep_s);
+    printf("  contact  e %g, mu_s %g, mu_r %g; seed %llu, %d thread%s\n\n",
+           s->contact.restitution, s->contact.static_friction,
+           s->contact.rolling_friction, (unsigned long long)s->seed, threads,
+           threads == 1 ? "" : "s");
+
+    printf("  %-28s %12s %12s\n", "", "value", "std. error");
+    printf("  %-28s %12.4g %12.2g\n", "collision frequency (1/s)",
+           r->collision_frequency_hz, r->stderr_.collision_frequency_hz);
+    printf("  %-28s %12.4g %12.2g\n", "SE normal, mean (J)",
+           r->se_normal_mean_j, r->stderr_.normal_mean);
+    printf("  %-28s %12.4g\n", "SE total, mean (J)", r->se_total_mean_j);
+    printf("  %-28s %12.4g\n", "dissipated per event (J)",
+           r->event_dissipated_mean_j);
+    printf("  %-28s %12.4g %12.2g\n", "power normal (W)", r->power_normal_w,
+           r->stderr_.power_normal);
+    printf("  %-28s %12.4g %12.2g\n", "power total (W)", r->power_total_w,
+           r->stderr_.power_total);
+    printf("  %-28s %12.4g %12.2g\n\n", "power drive (W)", r->power_drive_w,
+           r->stderr_.power_drive);
+
+    printf("  %-14s %14s %14s %14s\n", "by contact", "CF (1/s)",
+           "SE_n mean (J)", "P_normal (W)");
+    printf("  %-14s %14.4g %14.4g %14.4g\n", "media-media",
+           r->media_media.collision_frequency_hz, r->media_media.normal_mean_j,
+           r->media_media.power_normal_w);
+    printf("  %-14s %14.4g %14.4g %14.4g\n\n", "media-wall",
+           r->media_wall.collision_frequency_hz, r->media_wall.normal_mean_j,
+           r->media_wall.power_normal_w);
+
+    printf("  energy balance (J): drive %.4g = dissipated %.4g + dKE %.3g "
+           "+ dPE %.3g + dElastic %.3g; residual %.2g %%\n",
+           r->energy_balance.drive_j, r->energy_balance.dissipated_j,
+           r->energy_balance.kinetic_change_j,
+           r->energy_balance.potential_change_j,
+           r->energy_balance.elastic_change_j,
+           100.0 * r->energy_balance.residual_rel);
+    printf("  performance: %.3g s wall, %llu steps, %.3g particle-steps/s, "
+           "%d thread%s\n",
+           r->performance.wall_s, (unsigned long long)r->performance.steps,
+           r->performance.particle_steps_per_s, r->performance.threads,
+           r->performance.threads == 1 ? "" : "s");
+}
+
+/* ----------------------------------------------------------------- run */
+
+int cli_cmd_run(int argc, char **argv)
+{
+    struct cli_args a;
+    const char *values[NFLAGS] = {0};
+    const char *job_path = NULL;
+    const char *threads_text = NULL;
+    int want_json = 0, no_progress = 0;
+    int status = CLI_EXIT_USAGE;
+    json_t *job = NULL;
+    json_t *out = NULL;
+    struct ms_spec spec;
+    struct ms_result res;
+    struct codec_error cerr;
+    char msg[256];
+
+    cli_args_init(&a, argc, argv);
+    while (cli_args_next(&a)) {
+        size_t k;
+        if (strcmp(a.arg, "--help") == 0 || strcmp(a.arg, "-h") == 0) {
+            run_usage(stdout);
+            return CLI_EXIT_OK;
+        }
+        if (strcmp(a.arg, "--json") == 0 ||
+            strcmp(a.arg, "--no-progress") == 0) {
+            if (a.inline_value != NULL)
+                return cli_args_no_value(&a);
+            if (a.arg[2] == 'j')
+                want_json = 1;
+            else
+                no_progress = 1;
+            continue;
+        }
+        if (strcmp(a.arg, "--job") == 0 || strcmp(a.arg, "--threads") == 0) {
+            const char *v = cli_args_value(&a);
+            if (v == NULL)
+                return CLI_EXIT_USAGE;
+            if (a.arg[2] == 'j')
+                job_path = v;
+            else
+                threads_text = v;
+            continue;
+        }
+        for (k = 0; k < NFLAGS; k++)
+            if (strcmp(a.arg, spec_flags[k].flag) == 0)
+                break;
+        if (k < NFLAGS) {
+            values[k] = cli_args_value(&a);
+            if (values[k] == NULL)
+                return CLI_EXIT_USAGE;
+            continue;
+        }
+        if (cli_args_is_flag(&a))
+            return cli_usage("%s: unknown option for run (see millsim run "
+                             "--help)",
+                             a.arg);
+        return cli_usage("run: unexpected argument '%s'", a.arg);
+    }
+
+    int threads = 1;
+    if (threads_text != NULL) {
+        long long n;
+        if (cli_parse_ll(threads_text, &n) != 0 || n < 0 || n > 1024)
+            return cli_usage("--threads: expected an integer in [0, 1024] "
+                             "(0 = all cores), got '%s'",
+                             threads_text);
+        threads = n == 0 ? cli_nprocs() : (int)n;
+    }
+
+    /* One JSON object from file + flags, then the daemon's decoder. */
+    if (job_path != NULL) {
+        job = load_job(job_path, &status);
+        if (job == NULL)
+            goto out;
+    } else {
+        job = json_object();
+        if (job == NULL) {
+            status = cli_fail("out of memory");
+            goto out;
+        }
+    }
+    int count_flag = -1, filling_flag = -1;
+    for (size_t k = 0; k < NFLAGS; k++) {
+        int uerr;
+        if (values[k] == NULL)
+            continue;
+        if (strcmp(spec_flags[k].path, "media_count") == 0)
+            count_flag = (int)k;
+        if (strcmp(spec_flags[k].path, "filling_ratio") == 0)
+            filling_flag = (int)k;
+        json_t *v = flag_json(&spec_flags[k], values[k], &uerr);
+        if (v == NULL) {
+            status = uerr ? uerr : cli_fail("out of memory");
+            goto out;
+        }
+        if (set_path(job, spec_flags[k].path, v) != 0) {
+            status = cli_fail("out of memory");
+            goto out;
+        }
+    }
+    /* One of filling/count on the command line replaces the file's other. */
+    if (count_flag >= 0 && filling_flag < 0)
+        json_object_del(job, "filling_ratio");
+    if (filling_flag >= 0 && count_flag < 0)
+        json_object_del(job, "media_count");
+
+    if (codec_spec_from_json(job, &spec, &cerr) != 0) {
+        if (cerr.field[0] != '\0')
+            status = cli_usage("%s: %s", cerr.field, cerr.message);
+        else
+            status = cli_usage("%s", cerr.message);
+        goto out;
+    }
+
+    struct progress prog = {
+        .draw = !no_progress && isatty(STDERR_FILENO),
+        .t0 = now_s(),
+        .last_permille = -1,
+        .drawn = 0,
+    };
+    struct sigaction sa, old_sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_sigint;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_sa);
+
+    struct ms_run_opts opts = {
+        .threads = threads,
+        .progress = on_progress,
+        .progress_ctx = &prog,
+        .progress_interval_s = 0.1,
+    };
+    msg[0] = '\0';
+    ms_err rc = ms_run(&spec, &opts, &res, msg, sizeof msg);
+    progress_clear(&prog);
+    sigaction(SIGINT, &old_sa, NULL);
+
+    if (rc == MS_ECANCELLED) {
+        status = CLI_EXIT_INTERRUPTED;
+        fprintf(stderr, "millsim: interrupted\n");
+        goto out;
+    }
+    if (rc == MS_EINVAL || rc == MS_EPLACE) {
+        /* The spec passed resolve but the core still refused it (e.g. the
+         * media would not fit): the caller's input, so status 2. */
+        status = cli_usage("%s", msg[0] ? msg : ms_strerror(rc));
+        goto out;
+    }
+    if (rc != MS_OK) {
+        status = cli_fail("simulation failed: %s%s%s", ms_strerror(rc),
+                          msg[0] ? ": " : "", msg);
+        goto out;
+    }
+
+    if (want_json) {
+        out = codec_result_to_json(&res);
+        if (out == NULL ||
+            json_dumpf(out, stdout, JSON_INDENT(2) | JSON_REAL_PRECISION(17)) !=
+                0) {
+            status = cli_fail("cannot write the result");
+            goto out;
+        }
+        fputc('\n', stdout);
+    } else {
+        print_table(&spec, &res, threads);
+    }
+    if (fflush(stdout) != 0) {
+        status = cli_fail("cannot write the result");
+        goto out;
+    }
+    status = CLI_EXIT_OK;
+out:
+    json_decref(out);
+    json_decref(job);
+    return status;
+}
