@@ -613,10 +613,9 @@ static int get_int(const json_t *o, const char *key, long long *out)
 {
     const json_t *v = json_object_get(o, key);
 
-    if (v == NULL || json_is_null(v)) {
-        *out = 0;
+    *out = 0;
+    if (v == NULL || json_is_null(v))
         return 0;
-    }
     if (!json_is_integer(v))
         return -1;
     *out = (long long)json_integer_value(v);
@@ -668,7 +667,7 @@ static int get_array(const json_t *o, const char *key, double *out, size_t n)
 int codec_result_from_json(const json_t *obj, struct ms_result *out)
 {
     struct ms_result r;
-    long long n;
+    long long n = 0;
     int bad = 0;
 
     if (!json_is_object(obj))
