@@ -1,0 +1,46 @@
+cmake_minimum_required(VERSION 3.18)
+project(millsim VERSION 0.1.0 LANGUAGES C)
+
+# One build for everything: the DEM core (static library, no HTTP/SQL/JSON),
+# the `millsim` command, the `millsimd` daemon and the tests.
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(MS_WERROR "Treat warnings as errors" ON)
+option(MS_OPENMP "Use OpenMP threads in the force loop" ON)
+set(MS_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
+
+add_compile_definitions(_POSIX_C_SOURCE=200809L)
+add_compile_options(-Wall -Wextra -Wshadow)
+if(MS_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(MS_SANITIZE)
+  add_compile_options(-fsanitize=${MS_SANITIZE} -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${MS_SANITIZE})
+endif()
+
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+
+include(CTest)
+
+add_subdirectory(core)
+add_subdirectory(server)
+add_subdirectory(cli)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()
+
+# `cmake --build build --target bench` prints the throughput figures.
+add_custom_target(bench
+  COMMAND millsim bench
+  DEPENDS millsim
+  USES_TERMINAL)

@@ -1,0 +1,219 @@
+/*
+ * millsim.h — public API of the millsim DEM core (library millsim_core).
+ *
+ * The core simulates the grinding media of a laboratory ball mill with the
+ * discrete element method (Hertz–Mindlin no-slip contacts, velocity Verlet)
+ * and reduces the run to the stressing conditions of the Emax paper
+ * (Burmeister et al., Processes 2022, 10, 692): collision frequency, mean
+ * normal and total stressing energy (Eqs. 4, 8), power (Eqs. 5–7), the
+ * stressing-energy spectrum and the energy balance.
+ *
+ * The core knows nothing of HTTP, SQL or JSON. Callers (the `millsim`
+ * command, the `millsimd` workers) fill a struct ms_spec, resolve it with
+ * ms_spec_resolve() (defaults + validation, the single place where ranges
+ * are checked) and run it with ms_run().
+ *
+ * Units: SI inside the core; the spec keeps the user-facing units its field
+ * names carry (rpm, mm, mL), exactly as the JSON contract of DESIGN.md §3.
+ *
+ * Thread-safety: every function is reentrant; a struct ms_spec / ms_result
+ * belongs to its caller. ms_run() may use OpenMP threads internally.
+ */
+#ifndef MILLSIM_H
+#define MILLSIM_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define MS_VERSION "0.1.0"
+
+typedef enum ms_err {
+    MS_OK = 0,
+    MS_EINVAL,     /* a spec field is out of range: message names it */
+    MS_ENOMEM,     /* allocation failed */
+    MS_ECANCELLED, /* the progress callback asked to stop */
+    MS_EPLACE,     /* media could not be placed without overlap */
+    MS_EUNSTABLE   /* the simulation blew up (NaN or media left the jar) */
+} ms_err;
+
+const char *ms_strerror(ms_err err);
+
+#define MS_MUST_CHECK __attribute__((warn_unused_result))
+
+/* Largest media count a spec may ask for. */
+#define MS_MAX_MEDIA 200000
+
+/* Largest name of a mill ("emax", "planetary"), including the NUL. */
+#define MS_NAME_MAX 16
+
+enum ms_shape {
+    MS_SHAPE_CYLINDER = 0, /* circular section, flat lids */
+    MS_SHAPE_OVAL = 1      /* stadium section (two half circles joined by
+                              straight flanks), flat lids */
+};
+
+/*
+ * Chamber (jar) geometry. The jar axis is the z axis of the jar frame; the
+ * section lies in its x–y plane (oval: long axis along x).
+ * Fields not given are NAN before ms_spec_resolve(), which derives them:
+ *   cylinder: two of {volume_ml, diameter_mm, length_mm}
+ *   oval:     width_mm and length_mm (section) plus one of
+ *             {volume_ml, depth_mm}
+ * After resolution every field is set (volume consistent with the sizes).
+ */
+struct ms_chamber {
+    enum ms_shape shape;
+    double volume_ml;
+    double diameter_mm; /* cylinder: inner diameter */
+    double length_mm;   /* cylinder: inner length along the axis;
+                           oval: overall length of the section (along x) */
+    double width_mm;    /* oval: width of the section (along y) */
+    double depth_mm;    /* oval: inner depth along the jar axis */
+    double mass_kg;     /* chamber mass for Eq. 4; 0 = infinite (default) */
+};
+
+struct ms_material {
+    double density_kg_m3;
+    double shear_modulus_pa;
+    double poisson_ratio;
+};
+
+struct ms_contact {
+    double restitution;      /* e, media–media and media–wall */
+    double static_friction;  /* mu_s (Coulomb cap) */
+    double rolling_friction; /* mu_r (EDEM type A, R = contact distance) */
+};
+
+struct ms_time {
+    double settle_s;          /* media fall under gravity, jar at rest */
+    double warmup_s;          /* mill running, nothing measured */
+    double measure_s;         /* measurement window */
+    double timestep_fraction; /* dt = fraction * Rayleigh step (Eq. 2) */
+};
+
+/*
+ * A job spec (DESIGN.md §3). Initialise with ms_spec_defaults(), override
+ * what the user gave, then call ms_spec_resolve().
+ * "Not given" for a double is NAN, for media_count 0.
+ */
+struct ms_spec {
+    char mill[MS_NAME_MAX];
+    double speed_rpm;
+    double media_diameter_mm;
+    double filling_ratio; /* NAN when media_count is given */
+    int media_count;      /* 0 = from filling_ratio via Eq. 3 */
+    double speed_ratio;   /* planetary: jar speed relative to the disc;
+                             NAN for mills without a jar spin */
+    double sun_radius_mm; /* planetary: sun radius; emax: radius of the
+                             circular path of the jar centre */
+    struct ms_chamber chamber;
+    double gravity_m_s2[3]; /* in the mill frame */
+    struct ms_material material;
+    struct ms_contact contact;
+    struct ms_time time;
+    uint64_t seed;
+};
+
+/*
+ * Fill *spec with the defaults of the named mill; fields that a user may
+ * derive (chamber sizes, media count) are left "not given". Returns
+ * MS_EINVAL (and a message) for an unknown mill.
+ */
+MS_MUST_CHECK ms_err ms_spec_defaults(struct ms_spec *spec, const char *mill,
+                                      char *msg, size_t msglen);
+
+/*
+ * Validate every field and fill in what is derived (chamber sizes, media
+ * count by Eq. 3, defaults for NAN fields). On error returns MS_EINVAL and
+ * writes one line "field: problem (allowed range)" into msg, with the field
+ * named by its JSON path (e.g. "contact.restitution"). On success the spec
+ * is complete and canonical: resolving it again changes nothing.
+ */
+MS_MUST_CHECK ms_err ms_spec_resolve(struct ms_spec *spec, char *msg,
+                                     size_t msglen);
+
+/* Names of the registered mills, NULL-terminated (static storage). */
+const char *const *ms_mill_names(void);
+
+/* Eq. 3 with bulk porosity 0.41: N = round(phi V (1-eps) / (pi d^3 / 6)). */
+int ms_media_from_filling(double filling_ratio, double volume_ml,
+                          double media_diameter_mm);
+
+/* Rayleigh time step, Emax paper Eq. 2 (seconds). */
+double ms_rayleigh_step(double radius_m, double density, double shear_modulus,
+                        double poisson);
+
+/* Estimated work of a resolved spec, in particle-steps. */
+double ms_spec_particle_steps(const struct ms_spec *spec);
+
+/* ---------------------------------------------------------------- result */
+
+#define MS_SPECTRUM_BINS 60 /* 5 per decade from 1e-12 J to 1 J */
+
+struct ms_by_contact {
+    double collision_frequency_hz;
+    double normal_mean_j;
+    double power_normal_w;
+};
+
+/* The result contract of DESIGN.md §3 (names mirror the JSON fields). */
+struct ms_result {
+    int media_count;
+    double timestep_s;
+    double collision_frequency_hz;
+    double se_normal_mean_j;    /* stressing_energy_j.normal_mean (Eq. 4) */
+    double se_total_mean_j;     /* stressing_energy_j.total_mean (Eq. 8) */
+    double event_dissipated_mean_j; /* energy dissipated per completed
+                                       collision event, mean */
+    double power_normal_w;      /* Eq. 5 */
+    double power_total_w;       /* dissipation rate */
+    double power_drive_w;       /* work of the moving walls per second */
+    struct {
+        double collision_frequency_hz;
+        double normal_mean;
+        double power_total;
+        double power_normal;
+        double power_drive;
+    } stderr_;                  /* batch means over the window */
+    struct ms_by_contact media_media, media_wall;
+    double bin_edges_j[MS_SPECTRUM_BINS + 1];
+    double collisions_per_s[MS_SPECTRUM_BINS];
+    struct {
+        double drive_j;
+        double dissipated_j;
+        double kinetic_change_j;
+        double potential_change_j; /* gravity */
+        double elastic_change_j;   /* energy stored in contact springs */
+        double residual_rel;       /* |drive - diss - dKE - dPE - dEl| / drive */
+    } energy_balance;
+    struct {
+        double wall_s;
+        uint64_t steps;
+        double particle_steps_per_s;
+        int threads;
+    } performance;
+    double measured_s; /* length of the measurement window */
+    int batches;       /* number of batches for the standard errors */
+};
+
+/* Progress: fraction of the whole job done (0..1). Return nonzero to
+ * cancel; ms_run() then returns MS_ECANCELLED within a few milliseconds. */
+typedef int (*ms_progress_fn)(void *ctx, double fraction);
+
+struct ms_run_opts {
+    int threads;             /* OpenMP threads for the force loop; <=0: 1 */
+    ms_progress_fn progress; /* may be NULL */
+    void *progress_ctx;
+    double progress_interval_s; /* wall-clock seconds between calls;
+                                   0 = every 0.05 s */
+};
+
+/*
+ * Run a resolved spec. Deterministic: with threads == 1 the same spec gives
+ * the same result bit for bit (performance block apart).
+ */
+MS_MUST_CHECK ms_err ms_run(const struct ms_spec *spec,
+                            const struct ms_run_opts *opts,
+                            struct ms_result *out, char *msg, size_t msglen);
+
+#endif /* MILLSIM_H */

@@ -1,0 +1,44 @@
+/*
+ * place.h — initial placement of the media (core-internal).
+ *
+ * Media start on the sites of a face-centred cubic lattice (nearest
+ * neighbours 1.02 d apart) that lie inside the chamber with a clearance,
+ * chosen at random (seeded) and jittered by up to 0.005 d: non-overlapping
+ * by construction, reproducible for a seed, and able to hold the fillings
+ * of the Emax paper (up to 0.7). The same lattice decides whether a spec's
+ * media fit at all (place_capacity), so the check and the run agree.
+ */
+#ifndef MILLSIM_PLACE_H
+#define MILLSIM_PLACE_H
+
+#include <stdint.h>
+
+#include "chamber.h"
+#include "millsim.h"
+
+void place_geom(const struct ms_spec *spec, struct chamber_geom *out);
+
+/* Number of lattice sites inside the chamber of a spec (chamber resolved). */
+long place_capacity(const struct ms_spec *spec);
+
+/* Write n centres (jar frame, metres) into xyz[3n]. MS_EPLACE if they do
+ * not fit, MS_ENOMEM. */
+ms_err place_media(const struct ms_spec *spec, int n, uint64_t seed,
+                   double *xyz);
+
+/* splitmix64: the seeded generator of the core (Steele et al. 2014). */
+static inline uint64_t place_rng_next(uint64_t *state)
+{
+    uint64_t z = (*state += UINT64_C(0x9E3779B97F4A7C15));
+    z = (z ^ (z >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
+    z = (z ^ (z >> 27)) * UINT64_C(0x94D049BB133111EB);
+    return z ^ (z >> 31);
+}
+
+/* Uniform in [0, 1). */
+static inline double place_rng_unit(uint64_t *state)
+{
+    return (double)(place_rng_next(state) >> 11) * 0x1.0p-53;
+}
+
+#endif /* MILLSIM_PLACE_H */
