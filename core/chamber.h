@@ -17,7 +17,7 @@
 #include <math.h>
 
 struct chamber_geom {
-    int oval; /* 0 cylinder, 1 stadium */
+    int oval;  /* 0 cylinder, 1 stadium */
     double a;  /* side radius (cylinder radius, or half width of the oval) */
     double sx; /* half length of the oval's straight flanks (0: cylinder) */
     double hz; /* half inner length along the axis */

@@ -83,7 +83,7 @@ struct dem {
     struct dem_params p;
     int n;
     double r, m, inertia;
-    double cdamp;       /* -2 sqrt(5/6) beta (> 0) */
+    double cdamp;        /* -2 sqrt(5/6) beta (> 0) */
     double se_factor[2]; /* Eq. 4 without v^2, by contact type */
     double t, t_motion;
     struct mill_pose pose;
@@ -107,8 +107,8 @@ struct dem {
     int *cell_start, *cell_next, *cell_of;
 
     int threads;
-    double *fbuf;   /* per-thread force + torque buffers, 6 n each */
-    double *uel_t;  /* per-thread elastic energy */
+    double *fbuf;            /* per-thread force + torque buffers, 6 n each */
+    double *uel_t;           /* per-thread elastic energy */
     struct dem_tally *tally; /* per thread */
     double elastic;
     double skin;
@@ -529,11 +529,11 @@ static ms_err rebuild(struct dem *d)
 /* ------------------------------------------------------- contact force */
 
 struct contact_out {
-    double f[3];    /* force on medium i */
+    double f[3];     /* force on medium i */
     double troll[3]; /* rolling torque on medium i */
-    double fn;      /* normal force (positive = repulsive) */
-    double diss;    /* energy dissipated this step */
-    double uel;     /* energy stored in the springs */
+    double fn;       /* normal force (positive = repulsive) */
+    double diss;     /* energy dissipated this step */
+    double uel;      /* energy stored in the springs */
 };
 
 /*
@@ -552,7 +552,7 @@ static inline void contact_force(const struct dem *d, const double n[3],
 {
     const double dt = d->p.dt;
     const double sq = sqrt(rstar * delta);
-    const double sn = 2.0 * d->p.e_star * sq;            /* S_n */
+    const double sn = 2.0 * d->p.e_star * sq;                  /* S_n */
     const double fel = (4.0 / 3.0) * d->p.e_star * sq * delta; /* Hertz */
     const double gn = d->cdamp * sqrt(sn * mstar);
     const double vn = vdot(ve, n); /* > 0: approaching */
@@ -594,7 +594,7 @@ static inline void contact_force(const struct dem *d, const double n[3],
         }
     }
     double ut_new = 0.5 * st * vdot(xi, xi);
-    double diss = gn * vn * vn * dt                   /* normal damping */
+    double diss = gn * vn * vn * dt                      /* normal damping */
                   - vdot(ft, vte) * dt - (ut_new - *ut); /* tangential */
     *ut = ut_new;
 
@@ -717,8 +717,8 @@ static inline void wall_contact(const struct dem *d, int i, int s, double gap,
     *uel += o.uel;
 }
 
-static void force_range(struct dem *d, int i0, int i1, double *f,
-                        double *tq, struct dem_tally *ta, double *uel_out)
+static void force_range(struct dem *d, int i0, int i1, double *f, double *tq,
+                        struct dem_tally *ta, double *uel_out)
 {
     const double r = d->r, two_r = 2.0 * r, tr2 = two_r * two_r;
     const double rstar = 0.5 * r, mstar = 0.5 * d->m;

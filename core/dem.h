@@ -20,32 +20,32 @@ enum { DEM_MEDIA_MEDIA = 0, DEM_MEDIA_WALL = 1 };
 
 /* Everything the engine counts while measuring; summed over threads. */
 struct dem_tally {
-    uint64_t events[2];          /* contact starts by type */
-    double se_sum[2];            /* sum of SE_normal (Eq. 4) by type */
+    uint64_t events[2]; /* contact starts by type */
+    double se_sum[2];   /* sum of SE_normal (Eq. 4) by type */
     uint64_t hist[MS_SPECTRUM_BINS];
-    double dissipated_j;         /* all contact dissipation */
-    double drive_j;              /* work of the walls on the media */
-    uint64_t completed;          /* contact events that ended */
-    double completed_diss_j;     /* energy dissipated over those events */
+    double dissipated_j;     /* all contact dissipation */
+    double drive_j;          /* work of the walls on the media */
+    uint64_t completed;      /* contact events that ended */
+    double completed_diss_j; /* energy dissipated over those events */
 };
 
 /* Pose callback: where the jar is at mill time t (t <= 0: at rest). */
 typedef void (*dem_pose_fn)(const void *ctx, double t, struct mill_pose *out);
 
 struct dem_params {
-    double radius;       /* m */
-    double density;      /* kg/m^3 */
-    double e_star;       /* effective Young's modulus E* (Pa) */
-    double g_star;       /* effective shear modulus G* (Pa) */
-    double restitution;  /* e */
-    double mu_s;         /* static (sliding) friction */
-    double mu_r;         /* rolling friction */
-    double dt;           /* time step (s) */
-    double gravity[3];   /* lab frame, m/s^2 */
-    double wall_mass;    /* kg, for Eq. 4; 0 = infinite */
+    double radius;      /* m */
+    double density;     /* kg/m^3 */
+    double e_star;      /* effective Young's modulus E* (Pa) */
+    double g_star;      /* effective shear modulus G* (Pa) */
+    double restitution; /* e */
+    double mu_s;        /* static (sliding) friction */
+    double mu_r;        /* rolling friction */
+    double dt;          /* time step (s) */
+    double gravity[3];  /* lab frame, m/s^2 */
+    double wall_mass;   /* kg, for Eq. 4; 0 = infinite */
     struct chamber_geom geom;
-    int walls;           /* 0: no chamber walls (free-space tests) */
-    dem_pose_fn pose;    /* NULL: walls at rest at the origin */
+    int walls;        /* 0: no chamber walls (free-space tests) */
+    dem_pose_fn pose; /* NULL: walls at rest at the origin */
     const void *pose_ctx;
     int threads;
 };

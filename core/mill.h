@@ -31,9 +31,9 @@ struct mill_pose {
 
 struct mill {
     const char *name;
-    const char *summary;      /* one line for --help and the README */
-    double max_speed_rpm;     /* allowed range is (0, max] */
-    int has_speed_ratio;      /* speed_ratio is meaningful */
+    const char *summary;  /* one line for --help and the README */
+    double max_speed_rpm; /* allowed range is (0, max] */
+    int has_speed_ratio;  /* speed_ratio is meaningful */
     /* Mill-specific defaults: chamber shape and sizes, gravity, radii. */
     void (*defaults)(struct ms_spec *spec);
     /* Mill-specific range checks after the common ones; 0 = ok, else

@@ -41,8 +41,9 @@ static void planetary_defaults(struct ms_spec *s)
 static int planetary_check(const struct ms_spec *s, char *msg, size_t n)
 {
     if (!(s->speed_ratio >= -5.0 && s->speed_ratio <= 5.0)) {
-        snprintf(msg, n, "speed_ratio: must be in [-5, 5] (jar speed "
-                         "relative to the sun disc)");
+        snprintf(msg, n,
+                 "speed_ratio: must be in [-5, 5] (jar speed "
+                 "relative to the sun disc)");
         return -1;
     }
     return 0;

@@ -161,20 +161,20 @@ struct ms_result {
     int media_count;
     double timestep_s;
     double collision_frequency_hz;
-    double se_normal_mean_j;    /* stressing_energy_j.normal_mean (Eq. 4) */
-    double se_total_mean_j;     /* stressing_energy_j.total_mean (Eq. 8) */
+    double se_normal_mean_j;        /* stressing_energy_j.normal_mean (Eq. 4) */
+    double se_total_mean_j;         /* stressing_energy_j.total_mean (Eq. 8) */
     double event_dissipated_mean_j; /* energy dissipated per completed
                                        collision event, mean */
-    double power_normal_w;      /* Eq. 5 */
-    double power_total_w;       /* dissipation rate */
-    double power_drive_w;       /* work of the moving walls per second */
+    double power_normal_w;          /* Eq. 5 */
+    double power_total_w;           /* dissipation rate */
+    double power_drive_w;           /* work of the moving walls per second */
     struct {
         double collision_frequency_hz;
         double normal_mean;
         double power_total;
         double power_normal;
         double power_drive;
-    } stderr_;                  /* batch means over the window */
+    } stderr_; /* batch means over the window */
     struct ms_by_contact media_media, media_wall;
     double bin_edges_j[MS_SPECTRUM_BINS + 1];
     double collisions_per_s[MS_SPECTRUM_BINS];
@@ -184,7 +184,7 @@ struct ms_result {
         double kinetic_change_j;
         double potential_change_j; /* gravity */
         double elastic_change_j;   /* energy stored in contact springs */
-        double residual_rel;       /* |drive - diss - dKE - dPE - dEl| / drive */
+        double residual_rel; /* |drive - diss - dKE - dPE - dEl| / drive */
     } energy_balance;
     struct {
         double wall_s;

@@ -7,10 +7,10 @@
 #include <math.h>
 #include <stdlib.h>
 
-#define SITE_SPACING 1.02  /* nearest-neighbour distance / d */
-#define WALL_CLEARANCE 0.01 /* extra gap to the walls / d */
-#define JITTER 0.005       /* max displacement per axis / d */
-#define MAX_SITES 2000000L /* coarser lattice beyond this (huge jars) */
+#define SITE_SPACING   1.02     /* nearest-neighbour distance / d */
+#define WALL_CLEARANCE 0.01     /* extra gap to the walls / d */
+#define JITTER         0.005    /* max displacement per axis / d */
+#define MAX_SITES      2000000L /* coarser lattice beyond this (huge jars) */
 
 void place_geom(const struct ms_spec *s, struct chamber_geom *g)
 {
@@ -51,8 +51,7 @@ static long lattice_sites(const struct ms_spec *s, double *out, long max_out)
         for (long j = -ny; j <= ny; j++)
             for (long i = -nx; i <= nx; i++)
                 for (int b = 0; b < 4; b++) {
-                    double p[3] = {(i + basis[b][0]) * a,
-                                   (j + basis[b][1]) * a,
+                    double p[3] = {(i + basis[b][0]) * a, (j + basis[b][1]) * a,
                                    (k + basis[b][2]) * a};
                     if (chamber_min_gap(&g, p) < need)
                         continue;
@@ -94,9 +93,8 @@ ms_err place_media(const struct ms_spec *s, int n, uint64_t seed, double *xyz)
             sites[3 * j + k] = t;
         }
         for (int k = 0; k < 3; k++)
-            xyz[3 * i + k] =
-                sites[3 * i + k] + (2.0 * place_rng_unit(&st) - 1.0) *
-                                       JITTER * d;
+            xyz[3 * i + k] = sites[3 * i + k] +
+                             (2.0 * place_rng_unit(&st) - 1.0) * JITTER * d;
     }
     free(sites);
     return MS_OK;

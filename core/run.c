@@ -115,8 +115,7 @@ ms_err ms_run(const struct ms_spec *spec_in, const struct ms_run_opts *opts,
     p.mu_s = spec.contact.static_friction;
     p.mu_r = spec.contact.rolling_friction;
     p.dt = spec.time.timestep_fraction *
-           ms_rayleigh_step(p.radius, p.density,
-                            spec.material.shear_modulus_pa,
+           ms_rayleigh_step(p.radius, p.density, spec.material.shear_modulus_pa,
                             spec.material.poisson_ratio);
     memcpy(p.gravity, spec.gravity_m_s2, sizeof p.gravity);
     p.wall_mass = spec.chamber.mass_kg;
@@ -170,8 +169,8 @@ ms_err ms_run(const struct ms_spec *spec_in, const struct ms_run_opts *opts,
     double t0 = now_s();
     st.next_report = t0;
     struct dem_tally tally, sum;
-    double cf_b[N_BATCHES], sen_b[N_BATCHES], pt_b[N_BATCHES],
-        pn_b[N_BATCHES], pd_b[N_BATCHES];
+    double cf_b[N_BATCHES], sen_b[N_BATCHES], pt_b[N_BATCHES], pn_b[N_BATCHES],
+        pd_b[N_BATCHES];
     double ke0 = 0, pe0 = 0, el0 = 0;
 
     err = dem_prime(d);
@@ -228,9 +227,8 @@ ms_err ms_run(const struct ms_spec *spec_in, const struct ms_run_opts *opts,
     out->power_normal_w = se / T; /* = CF * mean SE_normal, Eq. 5 */
     out->power_total_w = sum.dissipated_j / T;
     out->power_drive_w = sum.drive_j / T;
-    out->se_total_mean_j = ev ? out->power_total_w /
-                                    out->collision_frequency_hz
-                              : 0.0; /* Eq. 8 */
+    out->se_total_mean_j =
+        ev ? out->power_total_w / out->collision_frequency_hz : 0.0; /* Eq. 8 */
     out->event_dissipated_mean_j =
         sum.completed ? sum.completed_diss_j / (double)sum.completed : 0.0;
     out->stderr_.collision_frequency_hz = sem(cf_b, nb);

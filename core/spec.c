@@ -70,10 +70,9 @@ double ms_rayleigh_step(double radius_m, double density, double shear_modulus,
 double ms_spec_particle_steps(const struct ms_spec *s)
 {
     double dt = s->time.timestep_fraction *
-                ms_rayleigh_step(0.5e-3 * s->media_diameter_mm,
-                                 s->material.density_kg_m3,
-                                 s->material.shear_modulus_pa,
-                                 s->material.poisson_ratio);
+                ms_rayleigh_step(
+                    0.5e-3 * s->media_diameter_mm, s->material.density_kg_m3,
+                    s->material.shear_modulus_pa, s->material.poisson_ratio);
     double t = s->time.settle_s + s->time.warmup_s + s->time.measure_s;
     return (double)s->media_count * t / dt;
 }
@@ -153,8 +152,8 @@ static double default_volume(const char *mill)
     return strcmp(mill, "emax") == 0 ? 125.0 : 80.0;
 }
 
-#define DEFAULT_DIAMETER_MM 50.0
-#define DEFAULT_OVAL_WIDTH_MM 50.0
+#define DEFAULT_DIAMETER_MM    50.0
+#define DEFAULT_OVAL_WIDTH_MM  50.0
 #define DEFAULT_OVAL_LENGTH_MM 75.0
 
 static double oval_section_mm2(double width, double length)
@@ -274,8 +273,7 @@ ms_err ms_spec_resolve(struct ms_spec *s, char *msg, size_t msglen)
     NEED(in_range(s->sun_radius_mm, 1.0, 0, 1000.0, 0),
          "sun_radius_mm: must be in [1, 1000] mm");
     if (m->has_speed_ratio) {
-        NEED(isfinite(s->speed_ratio),
-             "speed_ratio: must be a finite number");
+        NEED(isfinite(s->speed_ratio), "speed_ratio: must be a finite number");
     } else {
         NEED(!given(s->speed_ratio),
              "speed_ratio: only for mills with a jar spin (planetary); "

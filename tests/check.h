@@ -32,9 +32,10 @@ static int check_count;
         check_count++;                                                         \
         if (!(fabs(check_a_ - check_b_) <= check_t_)) {                        \
             check_failures++;                                                  \
-            fprintf(stderr, "%s:%d: CHECK_NEAR failed: %s = %.10g, %s = %.10g" \
-                    " (tol %.3g)\n", __FILE__, __LINE__, #a, check_a_, #b,     \
-                    check_b_, check_t_);                                       \
+            fprintf(stderr,                                                    \
+                    "%s:%d: CHECK_NEAR failed: %s = %.10g, %s = %.10g"         \
+                    " (tol %.3g)\n",                                           \
+                    __FILE__, __LINE__, #a, check_a_, #b, check_b_, check_t_); \
         }                                                                      \
     } while (0)
 
@@ -47,8 +48,8 @@ static int check_count;
     do {                                                                       \
         int check_before_ = check_failures;                                    \
         fn();                                                                  \
-        fprintf(stderr, "%s %s\n", check_failures == check_before_ ? "ok  "   \
-                : "FAIL", #fn);                                                \
+        fprintf(stderr, "%s %s\n",                                             \
+                check_failures == check_before_ ? "ok  " : "FAIL", #fn);       \
     } while (0)
 
 static inline int check_report(void)

@@ -1,0 +1,9 @@
+# Physics validation and unit tests of the DEM core (label: core).
+foreach(t test_contact test_energy test_spec test_mill)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.c)
+    add_executable(${t} ${t}.c)
+    target_link_libraries(${t} PRIVATE millsim_core ms_check)
+    add_test(NAME core.${t} COMMAND ${t})
+    set_tests_properties(core.${t} PROPERTIES LABELS core TIMEOUT 600)
+  endif()
+endforeach()
