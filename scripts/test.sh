@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Quick start, command 2 (and what CI runs through .ci/run): set up, build
+# and run the whole test suite twice — a Release build, then a build under
+# AddressSanitizer + UndefinedBehaviorSanitizer (leak checking on).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+JOBS=${MS_JOBS:-$(nproc)}
+
+echo "== Release build and tests" >&2
+BUILD_DIR=build scripts/setup.sh
+ctest --test-dir build --output-on-failure -j "$JOBS"
+
+echo "== ASan + UBSan build and tests" >&2
+BUILD_DIR=build-asan scripts/setup.sh -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DMS_SANITIZE=address,undefined
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+export MS_SANITIZED=1
+ctest --test-dir build-asan --output-on-failure -j "$JOBS"
