@@ -17,8 +17,6 @@
  *
  * Planned (files owned by other engineers; uncomment the line when the
  * file lands):
- *     X("fit",         cli_cmd_fit,         "fit model equations ...")
- *                                            -> cli/cmd_fit.c
  *     X("diagnose",    cli_cmd_diagnose,    "sim-to-real gap ...")
  *     X("virtual-lab", cli_cmd_virtual_lab, "make experiment sets ...")
  *                                            -> both in cli/cmd_gap.c
@@ -29,7 +27,8 @@
 /* X(name, function, one-line summary) */
 #define CLI_COMMANDS(X)                                                        \
     X("run", cli_cmd_run, "run one simulation and print its result")           \
-    X("bench", cli_cmd_bench, "measure DEM throughput (particle-steps/s)")
+    X("bench", cli_cmd_bench, "measure DEM throughput (particle-steps/s)")     \
+    X("fit", cli_cmd_fit, "fit model equations (Eqs. 12-19) to results")
 
 #define CLI_DECLARE_(name, fn, summary) int fn(int argc, char **argv);
 CLI_COMMANDS(CLI_DECLARE_)

@@ -1,0 +1,396 @@
+/*
+ * cmd_fit.c — `millsim fit`: the model equation ln Q = ln k + a ln n +
+ * b ln d + c ln φ (Emax paper Eqs. 12–19) fitted to results on disk.
+ *
+ * Input files hold {"spec": {...}, "result": {...}} objects (a job as the
+ * daemon returns it from GET /v1/jobs/{id} has exactly these members), a
+ * JSON array of them, or an object with such an array under "items" or
+ * "jobs" (a job listing). Entries without a result (jobs not done) are
+ * skipped with a note on stderr. Specs go through codec_spec_from_json()
+ * and results through codec_result_from_json(), the daemon's own codec.
+ *
+ * The maths is core/fit.c, the same as POST /v1/fits; --json prints the
+ * fit object of GET /v1/fits/{id} without the daemon's id and timestamps.
+ * For the Emax the paper's own exponents (built-in model) are printed
+ * alongside for comparison.
+ */
+#include "cmds.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <jansson.h>
+
+#include "cli.h"
+#include "codec.h"
+#include "fit.h"
+#include "millsim.h"
+#include "models.h"
+
+#define FIT_MAX_POINTS 100000
+
+struct fit_input {
+    struct fit_point *pts;
+    char (*labels)[96]; /* "file[index]" of each point */
+    size_t n, cap;
+    char mill[MS_NAME_MAX];
+};
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: millsim fit --quantity Q [--vary P[,P...]] [--json] "
+            "FILE...\n\n"
+            "Fit ln Q = ln k + a ln n + b ln d + c ln phi (Emax paper "
+            "Eqs. 12-19)\nover finished results, using only the parameters "
+            "that vary.\n\n"
+            "  --quantity Q   power_total | power_normal | se_normal_mean |\n"
+            "                 se_total_mean | collision_frequency |\n"
+            "                 collision_frequency_per_media\n"
+            "  --vary P,...   speed_rpm, media_diameter_mm, filling_ratio "
+            "(default:\n"
+            "                 every parameter that varies over the points)\n"
+            "  --json         print the fit as JSON (as GET /v1/fits/{id})\n"
+            "  FILE           {\"spec\":{...},\"result\":{...}}, an array of "
+            "them, or\n"
+            "                 {\"items\":[...]} ('-' = stdin)\n");
+}
+
+static int add_point(struct fit_input *in, const struct ms_spec *spec,
+                     const struct ms_result *res, enum fit_quantity q,
+                     const char *label)
+{
+    if (in->n == 0) {
+        snprintf(in->mill, sizeof in->mill, "%s", spec->mill);
+    } else if (strcmp(in->mill, spec->mill) != 0) {
+        return cli_usage("%s: mill %s, but earlier points are %s (a fit "
+                         "describes one mill)",
+                         label, spec->mill, in->mill);
+    }
+    if (in->n == in->cap) {
+        size_t cap = in->cap ? 2 * in->cap : 64;
+        if (cap > FIT_MAX_POINTS)
+            return cli_usage("too many points (at most %d)", FIT_MAX_POINTS);
+        struct fit_point *p = realloc(in->pts, cap * sizeof *p);
+        if (p == NULL)
+            return cli_fail("out of memory");
+        in->pts = p;
+        char(*l)[96] = realloc(in->labels, cap * sizeof *l);
+        if (l == NULL)
+            return cli_fail("out of memory");
+        in->labels = l;
+        in->cap = cap;
+    }
+    fit_point_of_spec(spec, in->pts[in->n].x);
+    in->pts[in->n].q = fit_quantity_of_result(q, res);
+    snprintf(in->labels[in->n], sizeof in->labels[0], "%s", label);
+    in->n++;
+    return CLI_EXIT_OK;
+}
+
+static int add_entry(struct fit_input *in, json_t *e, enum fit_quantity q,
+                     const char *label)
+{
+    struct ms_spec spec;
+    struct ms_result res;
+    struct codec_error cerr;
+
+    if (!json_is_object(e))
+        return cli_usage("%s: expected an object with spec and result", label);
+    json_t *js = json_object_get(e, "spec");
+    json_t *jr = json_object_get(e, "result");
+    if (js == NULL)
+        return cli_usage("%s: no \"spec\" member", label);
+    if (jr == NULL || json_is_null(jr)) {
+        fprintf(stderr, "millsim: %s: no result (job not done), skipped\n",
+                label);
+        return CLI_EXIT_OK;
+    }
+    if (codec_spec_from_json(js, &spec, &cerr) != 0)
+        return cli_usage("%s: spec.%s: %s", label, cerr.field, cerr.message);
+    if (codec_result_from_json(jr, &res) != 0)
+        return cli_usage("%s: result: not a result object", label);
+    return add_point(in, &spec, &res, q, label);
+}
+
+static int load_file(struct fit_input *in, const char *path,
+                     enum fit_quantity q)
+{
+    json_error_t jerr;
+    json_t *doc = strcmp(path, "-") == 0
+                      ? json_loadf(stdin, JSON_REJECT_DUPLICATES, &jerr)
+                      : json_load_file(path, JSON_REJECT_DUPLICATES, &jerr);
+    int status = CLI_EXIT_OK;
+    char label[96];
+
+    if (doc == NULL) {
+        if (jerr.line <= 0)
+            return cli_usage("%s: %s", path, jerr.text);
+        return cli_usage("%s: line %d column %d: %s", path, jerr.line,
+                         jerr.column, jerr.text);
+    }
+    json_t *arr = doc;
+    if (json_is_object(doc)) {
+        json_t *items = json_object_get(doc, "items");
+        if (items == NULL)
+            items = json_object_get(doc, "jobs");
+        arr = items;
+    }
+    if (arr != NULL && json_is_array(arr)) {
+        size_t i;
+        json_t *e;
+        json_array_foreach(arr, i, e)
+        {
+            snprintf(label, sizeof label, "%.70s[%zu]", path, i);
+            if ((status = add_entry(in, e, q, label)) != CLI_EXIT_OK)
+                break;
+        }
+    } else {
+        snprintf(label, sizeof label, "%.90s", path);
+        status = add_entry(in, doc, q, label);
+    }
+    json_decref(doc);
+    return status;
+}
+
+static int parse_vary(const char *text, unsigned *mask)
+{
+    char buf[128];
+    snprintf(buf, sizeof buf, "%s", text);
+    *mask = 0;
+    for (char *s = buf, *end; s != NULL && *s; s = end) {
+        end = strchr(s, ',');
+        if (end != NULL)
+            *end++ = '\0';
+        int p = fit_param_parse(s);
+        if (p < 0)
+            return cli_usage("--vary: %s: unknown parameter (speed_rpm, "
+                             "media_diameter_mm, filling_ratio)",
+                             s);
+        *mask |= FIT_MASK(p);
+    }
+    if (*mask == 0)
+        return cli_usage("--vary: no parameter given");
+    return CLI_EXIT_OK;
+}
+
+static json_t *num(double v)
+{
+    return isfinite(v) ? json_real(v) : json_null();
+}
+
+static const char *const symbols[FIT_NPARAM] = {"n", "d", "phi"};
+
+static void equation(const struct fit_result *f, char *buf, size_t len)
+{
+    static const char *const exps[FIT_NPARAM] = {"a", "b", "c"};
+    size_t used = (size_t)snprintf(buf, len, "Q = k");
+    for (int p = 0; p < FIT_NPARAM && used < len; p++)
+        if (f->fitted & FIT_MASK(p))
+            used += (size_t)snprintf(buf + used, len - used, " %s^%s",
+                                     symbols[p], exps[p]);
+}
+
+static json_t *fit_json(const struct fit_result *f, const char *mill,
+                        const struct fit_input *in, const double *resid)
+{
+    json_t *o = json_object(), *ex = json_object(), *se = json_object();
+    json_t *val = json_object(), *var = json_array(), *res = json_array();
+    char eq[64];
+
+    equation(f, eq, sizeof eq);
+    json_object_set_new(o, "quantity",
+                        json_string(fit_quantity_name(f->quantity)));
+    json_object_set_new(o, "mill", json_string(mill));
+    json_object_set_new(o, "equation", json_string(eq));
+    json_object_set_new(o, "npoints", json_integer(f->npoints));
+    for (int p = 0; p < FIT_NPARAM; p++) {
+        const char *name = fit_param_name((enum fit_param)p);
+        if (f->fitted & FIT_MASK(p)) {
+            json_array_append_new(var, json_string(name));
+            json_object_set_new(ex, name, num(f->exponent[p]));
+            json_object_set_new(se, name, num(f->exponent_stderr[p]));
+        }
+        json_t *r = json_array();
+        json_array_append_new(r, num(f->range_min[p]));
+        json_array_append_new(r, num(f->range_max[p]));
+        json_object_set_new(val, name, r);
+    }
+    json_object_set_new(o, "varied", var);
+    json_object_set_new(o, "k", num(f->k));
+    json_object_set_new(o, "ln_k", num(f->ln_k));
+    json_object_set_new(o, "ln_k_stderr", num(f->ln_k_stderr));
+    json_object_set_new(o, "exponents", ex);
+    json_object_set_new(o, "stderr", se);
+    json_object_set_new(o, "r2", num(f->r2));
+    json_object_set_new(o, "residual_stderr", num(f->residual_stderr));
+    json_object_set_new(o, "dof", json_integer(f->dof));
+    json_object_set_new(o, "validity", val);
+    for (size_t i = 0; i < in->n; i++) {
+        json_t *r = json_object();
+        json_object_set_new(r, "source", json_string(in->labels[i]));
+        for (int p = 0; p < FIT_NPARAM; p++)
+            json_object_set_new(r, fit_param_name((enum fit_param)p),
+                                num(in->pts[i].x[p]));
+        json_object_set_new(r, "observed", num(in->pts[i].q));
+        json_object_set_new(r, "predicted", num(fit_eval(f, in->pts[i].x)));
+        json_object_set_new(r, "ln_residual", num(resid[i]));
+        json_array_append_new(res, r);
+    }
+    json_object_set_new(o, "residuals", res);
+    return o;
+}
+
+/* The paper's terms for the quantity, when a built-in model has them. */
+static void print_paper(const char *mill, enum fit_quantity q)
+{
+    const struct models_builtin *const *list = models_builtin_list();
+    for (size_t i = 0; list[i] != NULL; i++) {
+        if (strcmp(models_builtin_mill(list[i]), mill) != 0)
+            continue;
+        const struct models_term *t;
+        size_t nt = models_builtin_terms(list[i], &t);
+        for (size_t j = 0; j < nt; j++) {
+            if (t[j].quantity != q)
+                continue;
+            printf("  paper %-16s %s at %s = %g: k = %.3g", t[j].equation,
+                   t[j].form, t[j].form[2] == 'p' ? "n" : "phi", t[j].at,
+                   t[j].k);
+            if (t[j].a != 0)
+                printf(", a = %.3g", t[j].a);
+            if (t[j].b != 0)
+                printf(", b = %.3g", t[j].b);
+            if (t[j].c != 0)
+                printf(", c = %.3g", t[j].c);
+            printf("\n");
+        }
+    }
+}
+
+static void print_table(const struct fit_result *f, const char *mill,
+                        const struct fit_input *in, const double *resid)
+{
+    static const char *const exps[FIT_NPARAM] = {"a", "b", "c"};
+    char eq[64];
+
+    equation(f, eq, sizeof eq);
+    printf("%s of %s: %s over %d points (%d dof)\n",
+           fit_quantity_name(f->quantity), mill, eq, f->npoints, f->dof);
+    printf("  k   = %.6g   (ln k = %.6g +- %.3g)\n", f->k, f->ln_k,
+           f->ln_k_stderr);
+    for (int p = 0; p < FIT_NPARAM; p++)
+        if (f->fitted & FIT_MASK(p))
+            printf("  %s   = %.4f +- %.4f   (%s)\n", exps[p], f->exponent[p],
+                   f->exponent_stderr[p], fit_param_name((enum fit_param)p));
+    printf("  R2  = %.6f   s = %.4g (in ln Q)\n", f->r2, f->residual_stderr);
+    printf("  valid for");
+    for (int p = 0; p < FIT_NPARAM; p++) {
+        if (isnan(f->range_min[p]))
+            printf("  %s unknown", fit_param_name((enum fit_param)p));
+        else if (f->range_min[p] == f->range_max[p])
+            printf("  %s = %g", fit_param_name((enum fit_param)p),
+                   f->range_min[p]);
+        else
+            printf("  %s %g..%g", fit_param_name((enum fit_param)p),
+                   f->range_min[p], f->range_max[p]);
+    }
+    printf("\n");
+    print_paper(mill, f->quantity);
+    printf("  %-28s %9s %6s %6s %12s %12s %9s\n", "point", "n/rpm", "d/mm",
+           "phi", "observed", "predicted", "ln resid");
+    for (size_t i = 0; i < in->n; i++)
+        printf("  %-28.28s %9.1f %6.2f %6.3f %12.5g %12.5g %+9.4f\n",
+               in->labels[i], in->pts[i].x[0], in->pts[i].x[1], in->pts[i].x[2],
+               in->pts[i].q, fit_eval(f, in->pts[i].x), resid[i]);
+}
+
+int cli_cmd_fit(int argc, char **argv)
+{
+    struct cli_args a;
+    struct fit_input in = {0};
+    int quantity = -1, want_json = 0, status = CLI_EXIT_OK;
+    unsigned mask = FIT_MASK_AUTO;
+    const char *files[256];
+    size_t nfiles = 0;
+    double *resid = NULL;
+    char msg[256];
+
+    cli_args_init(&a, argc, argv);
+    while (cli_args_next(&a)) {
+        if (!cli_args_is_flag(&a) || strcmp(a.arg, "-") == 0) {
+            if (nfiles == sizeof files / sizeof files[0])
+                return cli_usage("too many files (at most 256)");
+            files[nfiles++] = a.arg;
+        } else if (strcmp(a.arg, "--help") == 0 || strcmp(a.arg, "-h") == 0) {
+            usage(stdout);
+            return CLI_EXIT_OK;
+        } else if (strcmp(a.arg, "--json") == 0) {
+            if (a.inline_value != NULL)
+                return cli_args_no_value(&a);
+            want_json = 1;
+        } else if (strcmp(a.arg, "--quantity") == 0) {
+            const char *v = cli_args_value(&a);
+            if (v == NULL)
+                return CLI_EXIT_USAGE;
+            if ((quantity = fit_quantity_parse(v)) < 0)
+                return cli_usage(
+                    "--quantity: %s: unknown (power_total, power_normal, "
+                    "se_normal_mean, se_total_mean, collision_frequency, "
+                    "collision_frequency_per_media)",
+                    v);
+        } else if (strcmp(a.arg, "--vary") == 0) {
+            const char *v = cli_args_value(&a);
+            if (v == NULL)
+                return CLI_EXIT_USAGE;
+            if ((status = parse_vary(v, &mask)) != CLI_EXIT_OK)
+                return status;
+        } else {
+            return cli_usage("%s: unknown option (try millsim fit --help)",
+                             a.arg);
+        }
+    }
+    if (quantity < 0)
+        return cli_usage("--quantity: required (try millsim fit --help)");
+    if (nfiles == 0)
+        return cli_usage("no input files (try millsim fit --help)");
+
+    for (size_t i = 0; i < nfiles && status == CLI_EXIT_OK; i++)
+        status = load_file(&in, files[i], (enum fit_quantity)quantity);
+    if (status != CLI_EXIT_OK)
+        goto out;
+    if (in.n == 0) {
+        status = cli_usage("no finished results in the input");
+        goto out;
+    }
+    struct fit_result f;
+    resid = malloc(in.n * sizeof *resid);
+    if (resid == NULL) {
+        status = cli_fail("out of memory");
+        goto out;
+    }
+    if (fit_power_law(in.pts, in.n, (enum fit_quantity)quantity, mask, &f,
+                      resid, msg, sizeof msg) != MS_OK) {
+        status = cli_usage("%s", msg);
+        goto out;
+    }
+    if (want_json) {
+        json_t *o = fit_json(&f, in.mill, &in, resid);
+        if (o == NULL ||
+            json_dumpf(o, stdout, JSON_INDENT(2) | JSON_REAL_PRECISION(17)) !=
+                0)
+            status = cli_fail("cannot write the fit");
+        fputc('\n', stdout);
+        json_decref(o);
+    } else {
+        print_table(&f, in.mill, &in, resid);
+    }
+    if (fflush(stdout) != 0)
+        status = cli_fail("cannot write the fit");
+out:
+    free(resid);
+    free(in.pts);
+    free(in.labels);
+    return status;
+}
