@@ -1,0 +1,227 @@
+/*
+ * gap_vlab.c — the virtual lab: experiment sets made from DEM plus one
+ * hidden effect plus instrument noise (DESIGN.md §6, issue 5).
+ *
+ * A set is made in three steps so that the DEM runs can be queued:
+ * gap_vlab_design() lays out conditions and observables, gap_vlab_plan()
+ * lists the runs of the hidden reality (another seed than the diagnosis'
+ * runs, and the effect's friction or restitution when it is a DEM effect),
+ * gap_vlab_fill() turns their results into measured values with the
+ * effect's own model (gap_predict, shared with the diagnosis) and noise.
+ *
+ * The truth (effect and parameters) stays with the caller: nothing in the
+ * filled set depends on it except the numbers themselves.
+ */
+#include "gap_int.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+void gap_vlab_noise_defaults(struct gap_vlab_noise *nz)
+{
+    /* A torque-based power reading of 2 % (+0.2 W offset drift), a
+     * calibrated impact counter of 2 %, a Pt100 in the coolant tank of
+     * 0.05 K. */
+    nz->power_rel = 0.02;
+    nz->power_abs_w = 0.2;
+    nz->cf_rel = 0.02;
+    nz->temperature_c = 0.05;
+}
+
+/* The default grid: 12 Emax conditions, each speed three times, each
+ * media size six times, 7 mm media at the lower fillings (cost). */
+static const struct {
+    double n, d, phi;
+} grid[] = {
+    {600, 10, 0.3},  {800, 10, 0.1},  {800, 10, 0.4}, {1000, 10, 0.2},
+    {1200, 10, 0.3}, {1200, 10, 0.1}, {600, 7, 0.1},  {600, 7, 0.2},
+    {800, 7, 0.3},   {1000, 7, 0.1},  {1000, 7, 0.2}, {1200, 7, 0.2},
+};
+
+#define NGRID         (sizeof grid / sizeof grid[0])
+#define SERIES_POINTS 31 /* 30 min, one reading per minute */
+
+unsigned gap_vlab_default_observables(enum gap_effect e)
+{
+    switch (e) {
+    case GAP_EFFECT_HEAT_LOSS:
+    case GAP_EFFECT_PUMP_HEAT:
+        return 1u << GAP_OBS_TEMPERATURE;
+    case GAP_EFFECT_DAMPING:
+        return (1u << GAP_OBS_POWER) | (1u << GAP_OBS_COLLISION_FREQ);
+    default:
+        return 1u << GAP_OBS_POWER;
+    }
+}
+
+ms_err gap_vlab_design(struct gap_set *out, unsigned mask,
+                       const struct ms_time *time, char *msg, size_t msglen)
+{
+    size_t per = 0, k = 0;
+    ms_err err;
+
+    for (int o = 0; o < GAP_OBS_COUNT; o++)
+        per += (mask >> o) & 1u;
+    if (per == 0 || (mask >> GAP_OBS_COUNT) != 0) {
+        snprintf(msg, msglen,
+                 "observables: choose at least one of "
+                 "power_w, power_heat_w, temperature_series, "
+                 "collision_frequency_hz");
+        return MS_EINVAL;
+    }
+    err = gap_set_init(out, NGRID * per);
+    if (err != MS_OK) {
+        snprintf(msg, msglen, "out of memory");
+        return err;
+    }
+    snprintf(out->name, sizeof out->name, "virtual lab");
+    for (size_t g = 0; g < NGRID; g++) {
+        for (int o = 0; o < GAP_OBS_COUNT; o++) {
+            struct gap_measurement *m;
+            if (!((mask >> o) & 1u))
+                continue;
+            m = &out->m[k++];
+            err = ms_spec_defaults(&m->spec, "emax", msg, msglen);
+            if (err != MS_OK)
+                goto fail;
+            m->spec.speed_rpm = grid[g].n;
+            m->spec.media_diameter_mm = grid[g].d;
+            m->spec.filling_ratio = grid[g].phi;
+            if (time)
+                m->spec.time = *time;
+            err = ms_spec_resolve(&m->spec, msg, msglen);
+            if (err != MS_OK)
+                goto fail;
+            snprintf(m->id, sizeof m->id, "%c%02zu-n%.0f-d%.0f-f%.1f",
+                     "pqtc"[o], g + 1, grid[g].n, grid[g].d, grid[g].phi);
+            m->chambers = 2; /* the Emax runs two jars */
+            m->observable = (enum gap_observable)o;
+            if (o == GAP_OBS_TEMPERATURE) {
+                m->n_points = SERIES_POINTS;
+                for (size_t i = 0; i < SERIES_POINTS; i++) {
+                    m->t_s[i] = 60.0 * (double)i;
+                    m->temperature_c[i] = 20.0;
+                }
+                m->ambient_c = 20.0;
+            }
+            if (o == GAP_OBS_POWER_HEAT) {
+                m->ambient_c = 20.0;
+                m->start_c = 20.0;
+            }
+        }
+    }
+    return MS_OK;
+fail:
+    gap_set_cleanup(out);
+    return err;
+}
+
+ms_err gap_vlab_plan(const struct gap_set *design, enum gap_effect effect,
+                     const double *params, uint64_t seed, struct gap_plan *out,
+                     char *msg, size_t msglen)
+{
+    struct gap_opts o;
+    ms_err err;
+
+    if ((unsigned)effect >= GAP_EFFECT_COUNT) {
+        snprintf(msg, msglen, "effect: unknown");
+        return MS_EINVAL;
+    }
+    err = gap_effect_check(effect, params, msg, msglen);
+    if (err != MS_OK)
+        return err;
+    gap_opts_defaults(&o);
+    o.n_friction = 0;
+    o.n_restitution = 0;
+    err = gap_plan_make(design, &o, out, msg, msglen);
+    if (err != MS_OK)
+        return err;
+    for (size_t r = 0; r < out->n_runs; r++) {
+        struct gap_run *run = &out->runs[r];
+        /* Another realisation than the diagnosis' runs (seed 1 unless the
+         * set says otherwise). */
+        run->spec.seed = seed + 1000u;
+        if (effect == GAP_EFFECT_FRICTION)
+            run->spec.contact.static_friction = params[0];
+        if (effect == GAP_EFFECT_DAMPING)
+            run->spec.contact.restitution = params[0];
+        run->kind = GAP_RUN_TRUTH;
+        err = ms_spec_resolve(&run->spec, msg, msglen);
+        if (err != MS_OK) {
+            gap_plan_cleanup(out);
+            return err;
+        }
+    }
+    return MS_OK;
+}
+
+ms_err gap_vlab_fill(struct gap_set *set, enum gap_effect effect,
+                     const double *params, const struct gap_plan *plan,
+                     const struct ms_result *results,
+                     const struct gap_vlab_noise *nz, uint64_t seed, char *msg,
+                     size_t msglen)
+{
+    struct gap_state s;
+    struct gap_rng rng;
+    double series[GAP_SERIES_MAX];
+
+    if (plan->n_meas != set->n) {
+        snprintf(msg, msglen, "plan: not made for this design");
+        return MS_EINVAL;
+    }
+    gap_effect_state(effect, params, &s);
+    gap_rng_seed(&rng, seed);
+    for (size_t i = 0; i < set->n; i++) {
+        struct gap_measurement *m = &set->m[i];
+        const struct ms_result *x = NULL;
+        struct gap_dem d;
+        double v, share;
+
+        for (size_t r = 0; r < plan->n_runs; r++)
+            if (plan->runs[r].condition == plan->meas_condition[i]) {
+                x = &results[r];
+                break;
+            }
+        if (x == NULL || !(x->power_drive_w > 0.0) ||
+            !(x->collision_frequency_hz > 0.0)) {
+            snprintf(msg, msglen, "measurements[%zu]: no usable DEM result", i);
+            return MS_EINVAL;
+        }
+        d.p_drive = x->power_drive_w;
+        d.p_drive_se =
+            isfinite(x->stderr_.power_drive) ? x->stderr_.power_drive : 0.0;
+        d.cf = x->collision_frequency_hz;
+        d.cf_se = isfinite(x->stderr_.collision_frequency_hz)
+                      ? x->stderr_.collision_frequency_hz
+                      : 0.0;
+        gap_predict(m, &d, &s, &v, series, &share);
+        switch (m->observable) {
+        case GAP_OBS_POWER:
+        case GAP_OBS_POWER_HEAT: {
+            double instr = hypot(nz->power_rel * v, nz->power_abs_w);
+            double dem = share * v * d.p_drive_se / d.p_drive;
+            m->value = v + instr * gap_rng_normal(&rng);
+            m->sigma = hypot(instr, dem);
+            break;
+        }
+        case GAP_OBS_COLLISION_FREQ: {
+            double instr = nz->cf_rel * v;
+            m->value = v + instr * gap_rng_normal(&rng);
+            m->sigma = hypot(instr, d.cf_se * s.scale);
+            break;
+        }
+        case GAP_OBS_TEMPERATURE:
+            for (size_t k = 0; k < m->n_points; k++)
+                m->temperature_c[k] =
+                    series[k] + nz->temperature_c * gap_rng_normal(&rng);
+            m->sigma_c = nz->temperature_c;
+            break;
+        case GAP_OBS_COUNT:
+            break;
+        }
+        if (m->observable != GAP_OBS_TEMPERATURE && !(m->value > 0.0))
+            m->value = 0.5 * v; /* a reading cannot go negative */
+    }
+    return MS_OK;
+}

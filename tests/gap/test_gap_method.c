@@ -1,0 +1,373 @@
+/*
+ * test_gap_method.c — the gap diagnosis on a synthetic simulator
+ * (synth.h): every effect of the library is made by the virtual lab and
+ * must be named, placed and shrunk; power alone must not name powder
+ * damping; noise alone must give no significant gap; bad sets must be
+ * refused with a message that names the field. Fast (no DEM).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "check.h"
+#include "gap.h"
+#include "gap_int.h"
+#include "synth.h"
+
+static const struct ms_time short_time = {0.02, 0.1, 0.2, 0.2};
+
+/* Virtual-lab set of effect e (params NULL = nominal). */
+static void make_set(enum gap_effect e, const double *params, unsigned mask,
+                     uint64_t seed, struct gap_set *set)
+{
+    char msg[256] = "";
+    double p[GAP_PARAM_MAX];
+    struct gap_plan plan;
+    struct gap_vlab_noise nz;
+
+    gap_effect_nominal(e, p);
+    if (params)
+        memcpy(p, params, sizeof p);
+    if (mask == 0)
+        mask = gap_vlab_default_observables(e);
+    CHECK(gap_vlab_design(set, mask, &short_time, msg, sizeof msg) == MS_OK);
+    CHECK(gap_vlab_plan(set, e, p, seed, &plan, msg, sizeof msg) == MS_OK);
+    struct ms_result *res = calloc(plan.n_runs, sizeof *res);
+    for (size_t r = 0; r < plan.n_runs; r++)
+        synth_run(&plan.runs[r].spec, &res[r]);
+    gap_vlab_noise_defaults(&nz);
+    CHECK(gap_vlab_fill(set, e, p, &plan, res, &nz, seed, msg, sizeof msg) ==
+          MS_OK);
+    if (msg[0])
+        fprintf(stderr, "vlab: %s\n", msg);
+    free(res);
+    gap_plan_cleanup(&plan);
+}
+
+static int diagnose(const struct gap_set *set, struct gap_report *rep,
+                    size_t *n_runs)
+{
+    char msg[256] = "";
+    struct gap_opts o;
+    struct gap_plan plan;
+    int rc;
+
+    gap_opts_defaults(&o);
+    if (gap_set_validate(set, msg, sizeof msg) != MS_OK) {
+        fprintf(stderr, "validate: %s\n", msg);
+        return -1;
+    }
+    if (gap_plan_make(set, &o, &plan, msg, sizeof msg) != MS_OK) {
+        fprintf(stderr, "plan: %s\n", msg);
+        return -1;
+    }
+    struct ms_result *res = calloc(plan.n_runs, sizeof *res);
+    for (size_t r = 0; r < plan.n_runs; r++)
+        synth_run(&plan.runs[r].spec, &res[r]);
+    rc = gap_diagnose(set, &o, &plan, res, rep, msg, sizeof msg) == MS_OK ? 0
+                                                                          : -1;
+    if (rc)
+        fprintf(stderr, "diagnose: %s\n", msg);
+    if (n_runs)
+        *n_runs = plan.n_runs;
+    free(res);
+    gap_plan_cleanup(&plan);
+    return rc;
+}
+
+static const struct gap_candidate *cand(const struct gap_report *r,
+                                        enum gap_effect e)
+{
+    for (int i = 0; i < r->n_candidates; i++)
+        if (r->cand[i].effect == e)
+            return &r->cand[i];
+    return NULL;
+}
+
+static void print_report(const char *what, const struct gap_report *r)
+{
+    fprintf(stderr,
+            "  %s: rms %.3f bias %.3f chi2 %.1f/%d sig %d cause %s loc %s "
+            "shrink %.2f (%.3f -> %.3f)\n",
+            what, r->rms_log, r->bias_log, r->chi2, r->dof, r->significant,
+            r->cause >= 0 ? gap_effect_name((enum gap_effect)r->cause) : "none",
+            gap_location_name(r->location), r->shrink, r->rms_before,
+            r->rms_after);
+    for (int i = 0; i < r->n_candidates; i++) {
+        const struct gap_candidate *c = &r->cand[i];
+        fprintf(stderr,
+                "    %-22s p=(%.4g, %.4g) train %.4f hold %.4f chi2h %.1f "
+                "score %.4f lambda %.1f id %d\n",
+                gap_effect_name(c->effect), c->params[0], c->params[1],
+                c->train_rms_log, c->holdout_rms_log, c->holdout_chi2, c->score,
+                c->lambda, c->identifiable);
+    }
+    fprintf(stderr, "    %s\n", r->summary);
+}
+
+static void check_effect(enum gap_effect e, enum gap_location loc)
+{
+    struct gap_set set;
+    struct gap_report rep;
+
+    make_set(e, NULL, 0, 7, &set);
+    CHECK(set.n >= 12);
+    if (diagnose(&set, &rep, NULL) != 0) {
+        CHECK(0);
+        gap_set_cleanup(&set);
+        return;
+    }
+    print_report(gap_effect_name(e), &rep);
+    CHECK(rep.significant);
+    CHECK(rep.cause == (int)e);
+    CHECK(rep.location == loc);
+    CHECK(rep.shrink >= 0.7);
+    gap_report_cleanup(&rep);
+    gap_set_cleanup(&set);
+}
+
+static void test_drive_losses(void)
+{
+    check_effect(GAP_EFFECT_DRIVE_LOSSES, GAP_LOC_OUTSIDE);
+}
+
+static void test_heat_loss(void)
+{
+    check_effect(GAP_EFFECT_HEAT_LOSS, GAP_LOC_MEASUREMENT);
+}
+
+static void test_pump_heat(void)
+{
+    check_effect(GAP_EFFECT_PUMP_HEAT, GAP_LOC_MEASUREMENT);
+}
+
+static void test_friction(void)
+{
+    check_effect(GAP_EFFECT_FRICTION, GAP_LOC_INSIDE);
+}
+
+static void test_damping(void)
+{
+    check_effect(GAP_EFFECT_DAMPING, GAP_LOC_INSIDE);
+}
+
+static void test_damping_power_only(void)
+{
+    struct gap_set set;
+    struct gap_report rep;
+
+    make_set(GAP_EFFECT_DAMPING, NULL, 1u << GAP_OBS_POWER, 7, &set);
+    CHECK(diagnose(&set, &rep, NULL) == 0);
+    print_report("damping, power only", &rep);
+    const struct gap_candidate *c = cand(&rep, GAP_EFFECT_DAMPING);
+    CHECK(c != NULL && !c->identifiable);
+    CHECK(c != NULL && strstr(c->note, "collision_frequency_hz") != NULL);
+    CHECK(rep.cause == -1 || rep.cause == GAP_EFFECT_SCALE_FACTOR);
+    gap_report_cleanup(&rep);
+    gap_set_cleanup(&set);
+}
+
+static void test_noise_only(void)
+{
+    for (uint64_t seed = 1; seed <= 3; seed++) {
+        struct gap_set set;
+        struct gap_report rep;
+        double one[GAP_PARAM_MAX] = {1.0, 0.0};
+        make_set(GAP_EFFECT_SCALE_FACTOR, one, 0, seed, &set);
+        CHECK(diagnose(&set, &rep, NULL) == 0);
+        print_report("noise only", &rep);
+        CHECK(!rep.significant);
+        CHECK(rep.cause == -1);
+        CHECK(rep.location == GAP_LOC_NONE);
+        gap_report_cleanup(&rep);
+        gap_set_cleanup(&set);
+    }
+}
+
+static void test_scale_factor(void)
+{
+    struct gap_set set;
+    struct gap_report rep;
+
+    make_set(GAP_EFFECT_SCALE_FACTOR, NULL, 0, 5, &set);
+    CHECK(diagnose(&set, &rep, NULL) == 0);
+    print_report("scale factor", &rep);
+    CHECK(rep.significant);
+    CHECK(rep.cause == GAP_EFFECT_SCALE_FACTOR);
+    CHECK(rep.shrink >= 0.7);
+    const struct gap_candidate *c = cand(&rep, GAP_EFFECT_SCALE_FACTOR);
+    CHECK(c && fabs(c->params[0] - 1.3) < 0.05);
+    gap_report_cleanup(&rep);
+    gap_set_cleanup(&set);
+}
+
+/* Runs: one baseline per distinct condition plus the re-run grids. */
+static void test_plan_size(void)
+{
+    struct gap_set set;
+    struct gap_report rep;
+    size_t runs = 0;
+
+    make_set(GAP_EFFECT_DAMPING, NULL, 0, 7, &set); /* 24 measurements */
+    CHECK(set.n == 24);
+    CHECK(diagnose(&set, &rep, &runs) == 0);
+    CHECK(runs == 12 * 5);
+    gap_report_cleanup(&rep);
+    gap_set_cleanup(&set);
+}
+
+/* Holdout flags: one fold, and the flagged ids are the held-out ones. */
+static void test_given_holdout(void)
+{
+    struct gap_set set;
+    struct gap_report rep;
+
+    make_set(GAP_EFFECT_DRIVE_LOSSES, NULL, 0, 9, &set);
+    for (size_t i = 0; i < set.n; i++)
+        set.m[i].holdout = set.m[i].spec.speed_rpm == 1000.0 ||
+                           (set.m[i].spec.media_diameter_mm == 7.0 &&
+                            set.m[i].spec.speed_rpm == 600.0);
+    CHECK(diagnose(&set, &rep, NULL) == 0);
+    print_report("drive, given holdout", &rep);
+    CHECK(rep.holdout_given == 1 && rep.n_folds == 1);
+    for (size_t i = 0; i < set.n; i++)
+        CHECK(rep.per[i].holdout == set.m[i].holdout);
+    CHECK(rep.cause == GAP_EFFECT_DRIVE_LOSSES);
+    CHECK(rep.shrink >= 0.7);
+    gap_report_cleanup(&rep);
+    gap_set_cleanup(&set);
+}
+
+/* The closed form of the Newton-cooled coolant against RK4. */
+static void test_newton_closed_form(void)
+{
+    struct gap_set set;
+    struct gap_state s;
+    struct gap_dem d = {40.0, 0.0, 1e4, 0.0};
+    double pred[GAP_SERIES_MAX], v;
+
+    CHECK(gap_set_init(&set, 1) == MS_OK);
+    struct gap_measurement *m = &set.m[0];
+    CHECK(ms_spec_defaults(&m->spec, "emax", NULL, 0) == MS_OK);
+    m->spec.speed_rpm = 900;
+    m->observable = GAP_OBS_TEMPERATURE;
+    m->chambers = 2;
+    m->n_points = 11;
+    m->ambient_c = 22.0;
+    for (size_t i = 0; i < m->n_points; i++) {
+        m->t_s[i] = 180.0 * (double)i;
+        m->temperature_c[i] = 18.0;
+    }
+    gap_state_neutral(&s);
+    s.h_w_k = 8.0;
+    s.pump_w = 5.0;
+    s.c1_w = 0.01;
+    gap_predict(m, &d, &s, &v, pred, NULL);
+    double c = 3.0 * 4182.0, p_in = 80.0 + 9.0 + 5.0, t = 18.0, dt = 1.0;
+    CHECK_NEAR(v, p_in, 1e-12);
+    for (size_t i = 1; i < m->n_points; i++) {
+        for (int k = 0; k < 180; k++) { /* RK4 of C dT/dt = P - h(T - Ta) */
+            double k1 = (p_in - 8.0 * (t - 22.0)) / c;
+            double k2 = (p_in - 8.0 * (t + 0.5 * dt * k1 - 22.0)) / c;
+            double k3 = (p_in - 8.0 * (t + 0.5 * dt * k2 - 22.0)) / c;
+            double k4 = (p_in - 8.0 * (t + dt * k3 - 22.0)) / c;
+            t += dt * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0;
+        }
+        CHECK_NEAR(pred[i], t, 1e-9);
+    }
+    /* Eqs. 10-11 over the window of the same curve. */
+    m->observable = GAP_OBS_POWER_HEAT;
+    m->start_c = 18.0;
+    m->window_s = 1800.0;
+    gap_predict(m, &d, &s, &v, NULL, NULL);
+    CHECK_NEAR(v, c * (t - 18.0) / 1800.0, 1e-9);
+    gap_set_cleanup(&set);
+}
+
+static void expect_invalid(struct gap_set *set, const char *needle)
+{
+    char msg[256] = "";
+    CHECK(gap_set_validate(set, msg, sizeof msg) == MS_EINVAL);
+    if (strstr(msg, needle) == NULL)
+        fprintf(stderr, "  message '%s' lacks '%s'\n", msg, needle);
+    CHECK(strstr(msg, needle) != NULL);
+}
+
+static void test_malformed(void)
+{
+    struct gap_set set;
+
+    make_set(GAP_EFFECT_HEAT_LOSS, NULL,
+             (1u << GAP_OBS_TEMPERATURE) | (1u << GAP_OBS_POWER), 3, &set);
+    {
+        char msg[256];
+        CHECK(gap_set_validate(&set, msg, sizeof msg) == MS_OK);
+    }
+    struct gap_measurement keep = set.m[1];
+    memcpy(set.m[1].id, set.m[0].id, GAP_ID_MAX);
+    expect_invalid(&set, "id: duplicate of measurements[0]");
+    set.m[1] = keep;
+
+    keep = set.m[0]; /* power_w of condition 1 */
+    set.m[0].sigma = 0.0;
+    expect_invalid(&set, "measurements[0] (p01-n600-d10-f0.3): sigma");
+    set.m[0] = keep;
+    set.m[0].chambers = 0;
+    expect_invalid(&set, "conditions.chambers");
+    set.m[0] = keep;
+    set.m[0].spec.contact.restitution = 1.5;
+    expect_invalid(&set, "conditions.contact.restitution");
+    set.m[0] = keep;
+
+    keep = set.m[1]; /* the series */
+    set.m[1].t_s[4] = set.m[1].t_s[3];
+    expect_invalid(&set, "series.t_s: times must increase (point 4)");
+    set.m[1] = keep;
+    for (size_t k = 0; k < set.m[1].n_points; k++)
+        set.m[1].temperature_c[k] = 20.0;
+    expect_invalid(&set, "fewer than 2 readings rise");
+    set.m[1] = keep;
+    set.m[1].coolant_mass_kg = -3.0;
+    expect_invalid(&set, "coolant.mass_kg");
+    set.m[1] = keep;
+    set.m[1].n_points = 2;
+    expect_invalid(&set, "series: needs 3");
+    set.m[1] = keep;
+    gap_set_cleanup(&set);
+
+    char msg[256];
+    double bad[GAP_PARAM_MAX] = {-1.0, 0.0};
+    CHECK(gap_effect_check(GAP_EFFECT_PUMP_HEAT, bad, msg, sizeof msg) ==
+          MS_EINVAL);
+    CHECK(strstr(msg, "pump_w") != NULL);
+}
+
+static void test_names(void)
+{
+    for (int e = 0; e < GAP_EFFECT_COUNT; e++)
+        CHECK(gap_effect_from_name(gap_effect_name((enum gap_effect)e)) == e);
+    for (int o = 0; o < GAP_OBS_COUNT; o++)
+        CHECK(gap_observable_from_name(
+                  gap_observable_name((enum gap_observable)o)) == o);
+    CHECK(gap_effect_from_name("nope") == -1);
+    CHECK_STREQ(gap_effect_name(GAP_EFFECT_HEAT_LOSS), "calorimetry_heat_loss");
+}
+
+int main(void)
+{
+    RUN(test_names);
+    RUN(test_newton_closed_form);
+    RUN(test_malformed);
+    RUN(test_plan_size);
+    RUN(test_drive_losses);
+    RUN(test_heat_loss);
+    RUN(test_pump_heat);
+    RUN(test_friction);
+    RUN(test_damping);
+    RUN(test_damping_power_only);
+    RUN(test_noise_only);
+    RUN(test_scale_factor);
+    RUN(test_given_holdout);
+    return check_report();
+}
