@@ -107,6 +107,7 @@ struct dem {
     int *cell_start, *cell_next, *cell_of;
 
     int threads;
+    int *need_t;             /* per-thread "rebuild needed" flags */
     double *fbuf;            /* per-thread force + torque buffers, 6 n each */
     double *uel_t;           /* per-thread elastic energy */
     struct dem_tally *tally; /* per thread */
@@ -169,6 +170,7 @@ void dem_free(struct dem *d)
     free(d->cell_of);
     free(d->fbuf);
     free(d->uel_t);
+    free(d->need_t);
     free(d->tally);
     free(d);
 }
@@ -232,12 +234,13 @@ struct dem *dem_new(const struct dem_params *p, int n, const double *xyz)
     d->cell_of = xcalloc((size_t)n, sizeof(int));
     d->tally = xcalloc((size_t)d->threads, sizeof *d->tally);
     d->uel_t = xcalloc((size_t)d->threads, sizeof(double));
+    d->need_t = xcalloc((size_t)d->threads, sizeof(int));
     if (d->threads > 1)
         d->fbuf = xcalloc((size_t)d->threads * 2 * n3, sizeof(double));
     if (!d->x || !d->v || !d->w || !d->f || !d->tq || !d->fo || !d->tqo ||
         !d->ve || !d->we || !d->xj || !d->xb || !d->ws || !d->nstart ||
         !d->nstart_new || !d->cell_next || !d->cell_of || !d->tally ||
-        !d->uel_t || (d->threads > 1 && !d->fbuf)) {
+        !d->uel_t || !d->need_t || (d->threads > 1 && !d->fbuf)) {
         dem_free(d);
         return NULL;
     }
@@ -888,8 +891,124 @@ ms_err dem_prime(struct dem *d)
     return MS_OK;
 }
 
+#ifdef MS_HAVE_OPENMP
+/*
+ * The step loop with T > 1 threads, inside one parallel region so that a
+ * step costs two barriers, not a fork and join. Each thread owns a fixed
+ * contiguous range of media for the integration (kick, drift, jar
+ * coordinates, displacement check, force reduction) and a fixed set of
+ * chunks for the force loop (static schedule), so the result depends on T
+ * but not on timing.
+ *   A: kick (second half of step s-1 + first half of s), drift, jar frame
+ *      and displacement of own media; velocity estimate for the forces
+ *   -- barrier; rebuild by one thread if any medium moved too far
+ *   B: force loop into the thread's own buffers      -- barrier
+ *   C: sum the buffers for own media, add gravity (then A of s+1)
+ */
+static ms_err step_parallel(struct dem *d, long nsteps)
+{
+    const int n = d->n, nt = d->threads;
+    const size_t n3 = 3 * (size_t)n;
+    const double dt = d->p.dt, h = 0.5 * dt;
+    const double hm = h / d->m, hi = h / d->inertia;
+    const double lim = 0.25 * d->skin * d->skin;
+    const double mg[3] = {d->m * d->p.gravity[0], d->m * d->p.gravity[1],
+                          d->m * d->p.gravity[2]};
+    const double t0 = d->t;
+    ms_err err = MS_OK;
+
+#pragma omp parallel num_threads(nt)
+    {
+        const int tid = omp_get_thread_num();
+        const size_t a = 3 * (size_t)((long)n * tid / nt);
+        const size_t b = 3 * (size_t)((long)n * (tid + 1) / nt);
+        double *fb = d->fbuf + (size_t)tid * 2 * n3, *tb = fb + n3;
+        struct mill_pose pose;
+        for (long s = 0; s < nsteps; s++) {
+            /* A */
+            double t = t0 + (double)(s + 1) * dt;
+            if (d->p.pose)
+                d->p.pose(d->p.pose_ctx, t - d->t_motion, &pose);
+            else
+                mill_pose_rest(&pose);
+            int need = 0;
+            for (size_t k = a; k < b; k++) {
+                d->v[k] += d->f[k] * hm;
+                d->w[k] += d->tq[k] * hi;
+                d->x[k] += d->v[k] * dt;
+                d->ve[k] = d->v[k] + d->f[k] * hm;
+                d->we[k] = d->w[k] + d->tq[k] * hi;
+            }
+            for (size_t k = a; k < b; k += 3) {
+                double q[3] = {d->x[k] - pose.c[0], d->x[k + 1] - pose.c[1],
+                               d->x[k + 2] - pose.c[2]};
+                double *p = &d->xj[k];
+                vrot_t(pose.rot, q, p);
+                double u = p[0] - d->xb[k], v = p[1] - d->xb[k + 1],
+                       e = p[2] - d->xb[k + 2];
+                if (!(u * u + v * v + e * e <= lim))
+                    need = 1;
+            }
+            d->need_t[tid] = need;
+            if (tid == 0) {
+                d->t = t;
+                d->pose = pose;
+            }
+#pragma omp barrier
+            int any = 0;
+            for (int q = 0; q < nt; q++)
+                any |= d->need_t[q];
+            if (any) {
+#pragma omp single
+                err = rebuild(d);
+                /* implicit barrier: every thread sees err */
+                if (err != MS_OK)
+                    break;
+            }
+            /* B */
+            memset(fb, 0, 2 * n3 * sizeof(double));
+            double uel = 0.0, u;
+            const int chunk = 8;
+#pragma omp for schedule(static)
+            for (int c = 0; c < (n + chunk - 1) / chunk; c++) {
+                int i0 = c * chunk, i1 = i0 + chunk < n ? i0 + chunk : n;
+                force_range(d, i0, i1, fb, tb, &d->tally[tid], &u);
+                uel += u;
+            }
+            d->uel_t[tid] = uel;
+            /* C */
+            for (size_t k = a; k < b; k++) {
+                double sf = mg[k % 3], st = 0.0;
+                for (int q = 0; q < nt; q++) {
+                    sf += d->fbuf[(size_t)q * 2 * n3 + k];
+                    st += d->fbuf[(size_t)q * 2 * n3 + n3 + k];
+                }
+                d->f[k] = sf;
+                d->tq[k] = st;
+            }
+            /* second half kick; A of the next step adds the first half */
+            for (size_t k = a; k < b; k++) {
+                d->v[k] += d->f[k] * hm;
+                d->w[k] += d->tq[k] * hi;
+            }
+        }
+    }
+    if (err != MS_OK)
+        return err;
+    double uel = 0.0;
+    for (int q = 0; q < nt; q++)
+        uel += d->uel_t[q];
+    d->elastic = uel;
+    return MS_OK;
+}
+#endif
+
 ms_err dem_step(struct dem *d, long nsteps)
 {
+#ifdef MS_HAVE_OPENMP
+    if (d->threads > 1)
+        return step_parallel(d, nsteps);
+#endif
     const int n = d->n;
     const size_t n3 = 3 * (size_t)n;
     const double dt = d->p.dt, h = 0.5 * dt;
