@@ -529,6 +529,19 @@ ms_err models_set_predict(const struct models_set *set,
                   !fit_in_range(f, x));
     }
 
+    /* CF and CF per medium are one quantity (Eq. 19 × N): a fit of one
+     * replaces the built-in value of the other, rederived below. */
+    enum fit_quantity cf_ = FIT_Q_COLLISION_FREQUENCY,
+                      cfs_ = FIT_Q_COLLISION_FREQUENCY_PER_MEDIA;
+    if ((set->fit[cf_] != NULL) != (set->fit[cfs_] != NULL)) {
+        enum fit_quantity drop = set->fit[cf_] != NULL ? cfs_ : cf_;
+        p.covered &= ~MODELS_QMASK(drop);
+        p.extrapolated &= ~MODELS_QMASK(drop);
+        p.derived &= ~MODELS_QMASK(drop);
+        p.value[drop] = NAN;
+        p.source[drop] = NULL;
+    }
+
     double vol = set->chamber_volume_ml;
     if (isnan(vol) && set->builtin != NULL)
         vol = models_builtin_volume_ml(set->builtin);

@@ -221,6 +221,13 @@ static void test_set(void)
     CHECK_STREQ(p.source[FIT_Q_POWER_TOTAL], "Eq. 12, Table 5");
     CHECK_REL(p.value[FIT_Q_POWER_TOTAL], 18.6, 0.003);
 
+    /* A CF fit over the built-in: CF per medium follows it (Eq. 3). */
+    set.fit[FIT_Q_COLLISION_FREQUENCY] = &cf;
+    CHECK(models_set_predict(&set, x, &p, msg, sizeof msg) == MS_OK);
+    CHECK_REL(p.value[FIT_Q_COLLISION_FREQUENCY_PER_MEDIA],
+              p.value[FIT_Q_COLLISION_FREQUENCY] / 42, 1e-12);
+    CHECK(p.derived & MODELS_QMASK(FIT_Q_COLLISION_FREQUENCY_PER_MEDIA));
+
     struct models_set none = {.builtin = NULL, .chamber_volume_ml = NAN};
     CHECK(models_set_predict(&none, x, &p, msg, sizeof msg) == MS_EINVAL);
 }
