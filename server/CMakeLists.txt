@@ -8,21 +8,36 @@ add_library(millsim_codec STATIC codec.c)
 target_include_directories(millsim_codec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(millsim_codec PUBLIC millsim_core PkgConfig::JANSSON)
 
+# The schema migrations and the OpenAPI document are compiled in, so an
+# installed millsimd needs no schema/ directory. A new schema/NNNN_*.sql
+# is picked up at the next build (CONFIGURE_DEPENDS).
+file(GLOB MS_MIGRATIONS CONFIGURE_DEPENDS
+     ${PROJECT_SOURCE_DIR}/schema/[0-9][0-9][0-9][0-9]_*.sql)
+list(SORT MS_MIGRATIONS)
+set(MS_OPENAPI ${PROJECT_SOURCE_DIR}/schema/openapi.json)
+set(MS_EMBEDDED_C ${CMAKE_CURRENT_BINARY_DIR}/embedded.c)
+add_custom_command(
+  OUTPUT ${MS_EMBEDDED_C}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${MS_EMBEDDED_C} -DOPENAPI=${MS_OPENAPI}
+          "-DMIGRATIONS=${MS_MIGRATIONS}"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  DEPENDS ${MS_MIGRATIONS} ${MS_OPENAPI} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  COMMENT "Embedding schema migrations and openapi.json"
+  VERBATIM)
+
 # millsim_server: everything of the daemon but main.c, so tests link it.
+# Every other server/*.c belongs to it: a new API module is a new file
+# (plus one line in router.c), nothing here.
 file(GLOB MS_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
 list(REMOVE_ITEM MS_SERVER_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.c
      ${CMAKE_CURRENT_SOURCE_DIR}/codec.c)
-if(MS_SERVER_SOURCES)
-  add_library(millsim_server STATIC ${MS_SERVER_SOURCES})
-  target_include_directories(millsim_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-  target_compile_definitions(millsim_server PRIVATE
-    MS_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")
-  target_link_libraries(millsim_server PUBLIC millsim_codec millsim_core
-    PkgConfig::MHD PkgConfig::JANSSON SQLite::SQLite3 OpenSSL::Crypto
-    Threads::Threads)
-endif()
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/main.c)
-  add_executable(millsimd main.c)
-  target_link_libraries(millsimd PRIVATE millsim_server)
-  install(TARGETS millsimd RUNTIME DESTINATION bin)
-endif()
+add_library(millsim_server STATIC ${MS_SERVER_SOURCES} ${MS_EMBEDDED_C})
+target_include_directories(millsim_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(millsim_server PRIVATE _DEFAULT_SOURCE)
+target_link_libraries(millsim_server PUBLIC millsim_codec millsim_core
+  PkgConfig::MHD PkgConfig::JANSSON SQLite::SQLite3 OpenSSL::Crypto
+  Threads::Threads)
+
+add_executable(millsimd main.c)
+target_link_libraries(millsimd PRIVATE millsim_server)
+install(TARGETS millsimd RUNTIME DESTINATION bin)

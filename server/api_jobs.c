@@ -1,0 +1,375 @@
+/*
+ * api_jobs.c — /v1/jobs: submit, read, list, cancel, spectrum.
+ *
+ * A job is validated by the codec (strict: unknown fields, wrong types,
+ * ranges), stored with its defaults filled in, and run by the workers.
+ * Answers are job objects rendered by jobs_render().
+ */
+#include <microhttpd.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "app.h"
+#include "codec.h"
+#include "config.h"
+#include "http.h"
+#include "jobs.h"
+#include "router.h"
+#include "store.h"
+#include "util.h"
+#include "workers.h"
+
+#define JOBS_LIST_DEFAULT 50
+#define JOBS_LIST_MAX     500
+
+/* Reply with the job id as stored now. */
+static void api_jobs_reply(struct http_req *req, struct store_conn *c,
+                           int64_t id, unsigned status)
+{
+    struct store_job job;
+    enum store_err e = store_job_get(c, id, 1, &job);
+    size_t len = 0;
+    char *text;
+
+    if (e == STORE_ENOTFOUND) {
+        http_reply_problem(req, MHD_HTTP_NOT_FOUND, "not-found", "id", NULL,
+                           "no job %lld", (long long)id);
+        return;
+    }
+    if (e != STORE_OK) {
+        http_reply_problem(req, e == STORE_EBUSY ? 503 : 500,
+                           e == STORE_EBUSY ? "busy" : "internal", "", NULL,
+                           "could not read the job (%s)", store_strerror(e));
+        return;
+    }
+    text = jobs_render(&job, &len);
+    store_job_cleanup(&job);
+    http_reply_buf(req, status, "application/json", text, len);
+}
+
+/* Idempotency-Key: an RFC 8941 sf-string ("...") or the bare Stripe form;
+ * 1-64 of [A-Za-z0-9_-] inside. Copies the key into out. 0 or -1. */
+static int api_jobs_idem_key(const char *h, char out[65])
+{
+    size_t n = strlen(h), i;
+
+    if (n >= 2 && h[0] == '"' && h[n - 1] == '"') {
+        h++;
+        n -= 2;
+    }
+    if (n == 0 || n > 64)
+        return -1;
+    for (i = 0; i < n; i++) {
+        char ch = h[i];
+        if (!((ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') ||
+              (ch >= '0' && ch <= '9') || ch == '_' || ch == '-'))
+            return -1;
+    }
+    memcpy(out, h, n);
+    out[n] = '\0';
+    return 0;
+}
+
+/* Map a submission error to its problem reply. */
+static void api_jobs_submit_error(struct http_req *req, enum jobs_err err)
+{
+    switch (err) {
+    case JOBS_EFULL:
+        http_reply_header(req, "Retry-After", "10");
+        http_reply_problem(req, MHD_HTTP_TOO_MANY_REQUESTS, "queue-full", "",
+                           NULL,
+                           "the job queue is full (--max-queue %lld); "
+                           "retry later",
+                           http_req_app(req)->cfg->max_queue);
+        break;
+    case JOBS_EDRAINING:
+        http_reply_header(req, "Retry-After", "5");
+        http_reply_problem(req, MHD_HTTP_SERVICE_UNAVAILABLE, "shutting-down",
+                           "", NULL,
+                           "the service is shutting down; retry later");
+        break;
+    case JOBS_ECONFLICT:
+        http_reply_problem(req, MHD_HTTP_UNPROCESSABLE_CONTENT,
+                           "idempotency-key-reused", "Idempotency-Key", NULL,
+                           "this Idempotency-Key was used with a different "
+                           "job spec");
+        break;
+    case JOBS_EBUSY:
+        http_reply_header(req, "Retry-After", "1");
+        http_reply_problem(req, MHD_HTTP_SERVICE_UNAVAILABLE, "busy", "", NULL,
+                           "the database is busy; retry");
+        break;
+    default:
+        http_reply_problem(req, MHD_HTTP_INTERNAL_SERVER_ERROR, "internal", "",
+                           NULL, "the job could not be stored");
+        break;
+    }
+}
+
+static void api_jobs_create(struct http_req *req)
+{
+    struct app *app = http_req_app(req);
+    struct codec_error cerr;
+    struct ms_spec spec;
+    struct jobs_submit_out out;
+    struct store_conn *c = NULL;
+    const char *ih = http_req_header(req, "Idempotency-Key");
+    char key[65];
+    char loc[64];
+    enum jobs_err err;
+    json_t *body;
+
+    if (ih != NULL && api_jobs_idem_key(ih, key) != 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-header",
+                           "Idempotency-Key", NULL,
+                           "Idempotency-Key must be 1-64 characters of "
+                           "A-Z a-z 0-9 _ - (optionally in double quotes)");
+        return;
+    }
+    body = http_req_json_body(req);
+    if (body == NULL)
+        return;
+    memset(&cerr, 0, sizeof cerr);
+    if (codec_spec_from_json(body, &spec, &cerr) != 0) {
+        json_decref(body);
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "invalid-field",
+                           cerr.field, NULL, "%s%s%s", cerr.field,
+                           cerr.field[0] ? ": " : "", cerr.message);
+        return;
+    }
+    json_decref(body);
+    c = store_acquire(app->store);
+    err = jobs_submit_ex(app, c, &spec, http_req_principal(req),
+                         ih ? key : NULL, &out);
+    if (err != JOBS_OK) {
+        api_jobs_submit_error(req, err);
+        goto out;
+    }
+    snprintf(loc, sizeof loc, "/v1/jobs/%lld", (long long)out.id);
+    http_reply_header(req, out.status == 202 ? "Location" : "Content-Location",
+                      loc);
+    if (out.replayed)
+        http_reply_header(req, "Idempotent-Replayed", "true");
+    api_jobs_reply(req, c, out.id, (unsigned)out.status);
+out:
+    store_release(app->store, c);
+}
+
+static void api_jobs_get(struct http_req *req)
+{
+    struct app *app = http_req_app(req);
+    struct store_conn *c = store_acquire(app->store);
+
+    api_jobs_reply(req, c, http_req_id(req), MHD_HTTP_OK);
+    store_release(app->store, c);
+}
+
+struct api_list_ctx {
+    struct util_sb sb;
+    int n;
+    int64_t last_id;
+};
+
+static int api_jobs_list_row(void *ctx, const struct store_job *job)
+{
+    struct api_list_ctx *l = ctx;
+
+    if (l->n++ > 0)
+        util_sb_puts(&l->sb, ",");
+    jobs_render_sb(job, &l->sb);
+    l->last_id = job->id;
+    return l->sb.failed;
+}
+
+static void api_jobs_list(struct http_req *req)
+{
+    static const char *const allowed[] = {"state", "mill", "limit", "cursor",
+                                          NULL};
+    struct app *app = http_req_app(req);
+    const char *state = http_req_query(req, "state");
+    const char *mill = http_req_query(req, "mill");
+    const char *limit_s = http_req_query(req, "limit");
+    const char *cursor = http_req_query(req, "cursor");
+    struct api_list_ctx l = {.n = 0};
+    struct store_conn *c;
+    long long limit = JOBS_LIST_DEFAULT;
+    int64_t before = 0;
+    int st = -1, more = 0, mill_ok = 0;
+    enum store_err e;
+    char *text;
+    size_t len;
+
+    if (http_req_query_check(req, allowed) != 0)
+        return;
+    if (state != NULL && (st = store_state_parse(state)) < 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "state",
+                           NULL,
+                           "state must be one of queued, running, "
+                           "done, failed, cancelled");
+        return;
+    }
+    if (mill != NULL) {
+        for (const char *const *m = ms_mill_names(); *m != NULL; m++)
+            if (strcmp(*m, mill) == 0)
+                mill_ok = 1;
+        if (!mill_ok) {
+            http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "mill",
+                               NULL,
+                               "mill must name a known mill (e.g. "
+                               "emax, planetary)");
+            return;
+        }
+    }
+    if (limit_s != NULL &&
+        util_parse_long(limit_s, 1, JOBS_LIST_MAX, &limit) != 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "limit",
+                           NULL, "limit must be an integer in 1..%d",
+                           JOBS_LIST_MAX);
+        return;
+    }
+    if (cursor != NULL && util_parse_id(cursor, &before) != 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "cursor",
+                           NULL,
+                           "cursor must be a next_cursor value from "
+                           "an earlier page");
+        return;
+    }
+    util_sb_init(&l.sb, 256 * 1024 * 1024);
+    util_sb_puts(&l.sb, "{\"items\":[");
+    c = store_acquire(app->store);
+    e = store_job_list(c, st, mill, before, (int)limit, api_jobs_list_row, &l,
+                       &more);
+    store_release(app->store, c);
+    if (e != STORE_OK) {
+        util_sb_cleanup(&l.sb);
+        http_reply_problem(req, e == STORE_EBUSY ? 503 : 500,
+                           e == STORE_EBUSY ? "busy" : "internal", "", NULL,
+                           "could not list jobs (%s)", store_strerror(e));
+        return;
+    }
+    if (more && l.last_id > 0) {
+        char link[512];
+        util_sb_printf(&l.sb, "],\"next_cursor\":\"%lld\"}",
+                       (long long)l.last_id);
+        snprintf(link, sizeof link,
+                 "</v1/jobs?limit=%lld&cursor=%lld%s%s%s%s>; rel=\"next\"",
+                 limit, (long long)l.last_id, st >= 0 ? "&state=" : "",
+                 st >= 0 ? store_state_name((enum store_state)st) : "",
+                 mill_ok ? "&mill=" : "", mill_ok ? mill : "");
+        http_reply_header(req, "Link", link);
+    } else {
+        util_sb_puts(&l.sb, "],\"next_cursor\":null}");
+    }
+    text = util_sb_finish(&l.sb, &len);
+    http_reply_buf(req, MHD_HTTP_OK, "application/json", text, len);
+}
+
+static void api_jobs_cancel(struct http_req *req)
+{
+    struct app *app = http_req_app(req);
+    int64_t id = http_req_id(req);
+    struct store_conn *c = store_acquire(app->store);
+    enum store_state st = STORE_QUEUED;
+    enum store_err e = store_job_cancel(c, id, &st);
+
+    if (e == STORE_OK) {
+        if (st == STORE_RUNNING)
+            workers_cancel(app->workers, id);
+        api_jobs_reply(req, c, id,
+                       st == STORE_RUNNING ? MHD_HTTP_ACCEPTED : MHD_HTTP_OK);
+    } else if (e == STORE_ENOTFOUND) {
+        http_reply_problem(req, MHD_HTTP_NOT_FOUND, "not-found", "id", NULL,
+                           "no job %lld", (long long)id);
+    } else if (e == STORE_ECONFLICT) {
+        http_reply_problem(req, MHD_HTTP_CONFLICT, "conflict", "state",
+                           json_pack("{s:s}", "state", store_state_name(st)),
+                           "job %lld is %s; only queued or running jobs can "
+                           "be cancelled",
+                           (long long)id, store_state_name(st));
+    } else {
+        http_reply_problem(req, e == STORE_EBUSY ? 503 : 500,
+                           e == STORE_EBUSY ? "busy" : "internal", "", NULL,
+                           "could not cancel (%s)", store_strerror(e));
+    }
+    store_release(app->store, c);
+}
+
+/* CSV when the client asks for text/csv, else JSON. */
+static int api_jobs_wants_csv(struct http_req *req)
+{
+    const char *accept = http_req_header(req, MHD_HTTP_HEADER_ACCEPT);
+    return accept != NULL && strstr(accept, "text/csv") != NULL;
+}
+
+static char *api_jobs_spectrum_csv(const char *spectrum, size_t *len)
+{
+    json_t *root = json_loads(spectrum, 0, NULL);
+    json_t *edges = json_object_get(root, "bin_edges_j");
+    json_t *rates = json_object_get(root, "collisions_per_s");
+    struct util_sb sb;
+    size_t n = json_array_size(rates);
+
+    if (!json_is_array(edges) || !json_is_array(rates) ||
+        json_array_size(edges) != n + 1) {
+        json_decref(root);
+        return NULL;
+    }
+    util_sb_init(&sb, 16 * 1024 * 1024);
+    util_sb_puts(&sb, "bin_low_j,bin_high_j,collisions_per_s\r\n");
+    for (size_t i = 0; i < n; i++)
+        util_sb_printf(&sb, "%.17g,%.17g,%.17g\r\n",
+                       json_number_value(json_array_get(edges, i)),
+                       json_number_value(json_array_get(edges, i + 1)),
+                       json_number_value(json_array_get(rates, i)));
+    json_decref(root);
+    return util_sb_finish(&sb, len);
+}
+
+static void api_jobs_spectrum(struct http_req *req)
+{
+    struct app *app = http_req_app(req);
+    int64_t id = http_req_id(req);
+    struct store_conn *c = store_acquire(app->store);
+    enum store_state st = STORE_QUEUED;
+    char *spectrum = NULL;
+    enum store_err e = store_job_spectrum(c, id, &st, &spectrum);
+    size_t len = 0;
+
+    store_release(app->store, c);
+    if (e == STORE_ENOTFOUND) {
+        http_reply_problem(req, MHD_HTTP_NOT_FOUND, "not-found", "id", NULL,
+                           "no job %lld", (long long)id);
+    } else if (e == STORE_ECONFLICT) {
+        http_reply_problem(req, MHD_HTTP_CONFLICT, "conflict", "state",
+                           json_pack("{s:s}", "state", store_state_name(st)),
+                           "job %lld is %s; its spectrum exists once it is "
+                           "done",
+                           (long long)id, store_state_name(st));
+    } else if (e != STORE_OK) {
+        http_reply_problem(req, 500, "internal", "", NULL,
+                           "could not read the spectrum (%s)",
+                           store_strerror(e));
+    } else if (api_jobs_wants_csv(req)) {
+        char *csv = api_jobs_spectrum_csv(spectrum, &len);
+        free(spectrum);
+        http_reply_header(req, "Vary", "Accept");
+        http_reply_buf(req, MHD_HTTP_OK, "text/csv; charset=utf-8", csv, len);
+    } else {
+        http_reply_header(req, "Vary", "Accept");
+        http_reply_buf(req, MHD_HTTP_OK, "application/json", spectrum,
+                       strlen(spectrum));
+    }
+}
+
+static const struct route api_jobs_routes[] = {
+    {"POST", "/v1/jobs", api_jobs_create, ROUTE_WRITE | ROUTE_JSON_BODY},
+    {"GET", "/v1/jobs", api_jobs_list, 0},
+    {"GET", "/v1/jobs/{id}", api_jobs_get, 0},
+    {"DELETE", "/v1/jobs/{id}", api_jobs_cancel, ROUTE_WRITE},
+    {"GET", "/v1/jobs/{id}/spectrum", api_jobs_spectrum, 0},
+};
+
+const struct route_module api_jobs = {"jobs", api_jobs_routes,
+                                      sizeof api_jobs_routes /
+                                          sizeof api_jobs_routes[0]};

@@ -1,0 +1,302 @@
+/*
+ * api_sweeps.c — /v1/sweeps: a grid over speed x media size x filling for
+ * one mill, with shared options, as one job per point.
+ *
+ * Body: the fields of a job spec, except that speed_rpm, media_diameter_mm
+ * and filling_ratio are replaced by the lists speeds_rpm,
+ * media_diameters_mm and filling_ratios. Points run speed-major (speed
+ * outermost, filling innermost). Every point is validated by the codec
+ * before anything is stored; then the sweep and all its jobs are written
+ * in one transaction, so a sweep is either whole or absent.
+ */
+#include <microhttpd.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "app.h"
+#include "codec.h"
+#include "config.h"
+#include "http.h"
+#include "jobs.h"
+#include "router.h"
+#include "store.h"
+#include "util.h"
+#include "workers.h"
+
+#define SWEEPS_MAX_POINTS 1000
+
+static const char *const sweep_lists[3] = {"speeds_rpm", "media_diameters_mm",
+                                           "filling_ratios"};
+static const char *const sweep_fields[3] = {"speed_rpm", "media_diameter_mm",
+                                            "filling_ratio"};
+
+struct sweep_render {
+    struct util_sb sb;
+    int n;
+    int64_t counts[STORE_NSTATES];
+};
+
+static int sweeps_row(void *ctx, const struct store_job *job)
+{
+    struct sweep_render *r = ctx;
+
+    if (r->n++ > 0)
+        util_sb_puts(&r->sb, ",");
+    jobs_render_sb(job, &r->sb);
+    if ((unsigned)job->state < STORE_NSTATES)
+        r->counts[job->state]++;
+    return r->sb.failed;
+}
+
+/* queued if all queued; running while any is queued or running; else done
+ * if all done, failed if any failed, otherwise cancelled. */
+static const char *sweeps_state(const int64_t *c, int n)
+{
+    if (c[STORE_QUEUED] == n)
+        return "queued";
+    if (c[STORE_QUEUED] + c[STORE_RUNNING] > 0)
+        return "running";
+    if (c[STORE_DONE] == n)
+        return "done";
+    return c[STORE_FAILED] > 0 ? "failed" : "cancelled";
+}
+
+static void sweeps_reply(struct http_req *req, struct store_conn *c, int64_t id,
+                         unsigned status)
+{
+    struct sweep_render r;
+    struct store_sweep sw = {0};
+    enum store_err e;
+    char ts[40];
+    char *text;
+    size_t len;
+
+    memset(&r, 0, sizeof r);
+    util_sb_init(&r.sb, 256 * 1024 * 1024);
+    util_sb_puts(&r.sb, ",\"jobs\":[");
+    e = store_sweep_get(c, id, &sw, sweeps_row, &r);
+    if (e != STORE_OK) {
+        util_sb_cleanup(&r.sb);
+        if (e == STORE_ENOTFOUND)
+            http_reply_problem(req, MHD_HTTP_NOT_FOUND, "not-found", "id", NULL,
+                               "no sweep %lld", (long long)id);
+        else
+            http_reply_problem(req, e == STORE_EBUSY ? 503 : 500,
+                               e == STORE_EBUSY ? "busy" : "internal", "", NULL,
+                               "could not read the sweep (%s)",
+                               store_strerror(e));
+        return;
+    }
+    util_format_time(sw.created_at, ts, sizeof ts);
+    {
+        struct util_sb head;
+        util_sb_init(&head, 256 * 1024 * 1024);
+        util_sb_printf(&head,
+                       "{\"id\":%lld,\"mill\":\"%s\",\"created_at\":\"%s\","
+                       "\"state\":\"%s\",\"points\":%d,\"counts\":{",
+                       (long long)sw.id, sw.mill, ts,
+                       sweeps_state(r.counts, r.n), r.n);
+        for (int i = 0; i < STORE_NSTATES; i++)
+            util_sb_printf(&head, "%s\"%s\":%lld", i ? "," : "",
+                           store_state_name((enum store_state)i),
+                           (long long)r.counts[i]);
+        util_sb_printf(&head, "},\"grid\":%s", sw.grid ? sw.grid : "null");
+        util_sb_append(&head, r.sb.data ? r.sb.data : "", r.sb.len);
+        util_sb_puts(&head, "]}");
+        util_sb_cleanup(&r.sb);
+        store_sweep_cleanup(&sw);
+        text = util_sb_finish(&head, &len);
+    }
+    http_reply_buf(req, status, "application/json", text, len);
+}
+
+/* The three lists: non-empty arrays of numbers. 0, or -1 after a reply. */
+static int sweeps_lists(struct http_req *req, json_t *body, json_t **lists,
+                        size_t *total)
+{
+    *total = 1;
+    for (int k = 0; k < 3; k++) {
+        json_t *a = json_object_get(body, sweep_lists[k]);
+        size_t i;
+        json_t *v;
+
+        if (json_object_get(body, sweep_fields[k]) != NULL) {
+            http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "invalid-field",
+                               sweep_fields[k], NULL,
+                               "%s: not allowed in a sweep; give the list "
+                               "%s",
+                               sweep_fields[k], sweep_lists[k]);
+            return -1;
+        }
+        if (!json_is_array(a) || json_array_size(a) == 0) {
+            http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "invalid-field",
+                               sweep_lists[k], NULL,
+                               "%s: required, a non-empty array of numbers",
+                               sweep_lists[k]);
+            return -1;
+        }
+        json_array_foreach(a, i, v)
+        {
+            if (!json_is_number(v)) {
+                char field[64];
+                snprintf(field, sizeof field, "%s[%zu]", sweep_lists[k], i);
+                http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "invalid-field",
+                                   field, NULL, "%s: must be a number", field);
+                return -1;
+            }
+        }
+        lists[k] = a;
+        *total *= json_array_size(a);
+        if (*total > SWEEPS_MAX_POINTS) {
+            http_reply_problem(
+                req, MHD_HTTP_BAD_REQUEST, "invalid-field", sweep_lists[k],
+                NULL, "a sweep may have at most %d points", SWEEPS_MAX_POINTS);
+            return -1;
+        }
+    }
+    if (json_object_get(body, "media_count") != NULL) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "invalid-field",
+                           "media_count", NULL,
+                           "media_count: not allowed in a sweep (the charge "
+                           "follows from filling_ratios)");
+        return -1;
+    }
+    return 0;
+}
+
+static void sweeps_create(struct http_req *req)
+{
+    struct app *app = http_req_app(req);
+    json_t *body = http_req_json_body(req);
+    json_t *lists[3] = {NULL, NULL, NULL};
+    json_t *shared = NULL, *grid = NULL;
+    char **specs = NULL, (*hashes)[65] = NULL;
+    const char **sp = NULL, **hp = NULL, **mp = NULL;
+    int64_t *ids = NULL;
+    char mill[MS_NAME_MAX] = "";
+    char *grid_text = NULL;
+    size_t total = 0, done = 0, fresh = 0;
+    int64_t sweep_id = 0;
+    struct store_conn *c = NULL;
+    enum store_err e;
+
+    if (body == NULL)
+        return;
+    if (sweeps_lists(req, body, lists, &total) != 0)
+        goto out;
+    shared = json_deep_copy(body);
+    grid = json_pack("{s:O, s:O, s:O}", sweep_lists[0], lists[0],
+                     sweep_lists[1], lists[1], sweep_lists[2], lists[2]);
+    specs = calloc(total, sizeof *specs);
+    hashes = calloc(total, sizeof *hashes);
+    sp = calloc(total, sizeof *sp);
+    hp = calloc(total, sizeof *hp);
+    mp = calloc(total, sizeof *mp);
+    ids = calloc(total, sizeof *ids);
+    if (shared == NULL || grid == NULL || specs == NULL || hashes == NULL ||
+        sp == NULL || hp == NULL || mp == NULL || ids == NULL)
+        goto oom;
+    for (int k = 0; k < 3; k++)
+        json_object_del(shared, sweep_lists[k]);
+    for (size_t a = 0; a < json_array_size(lists[0]); a++)
+        for (size_t b = 0; b < json_array_size(lists[1]); b++)
+            for (size_t f = 0; f < json_array_size(lists[2]); f++) {
+                size_t idx[3] = {a, b, f};
+                struct codec_error cerr;
+                struct ms_spec spec;
+                int rc;
+
+                for (int k = 0; k < 3; k++)
+                    json_object_set(shared, sweep_fields[k],
+                                    json_array_get(lists[k], idx[k]));
+                memset(&cerr, 0, sizeof cerr);
+                if (codec_spec_from_json(shared, &spec, &cerr) != 0) {
+                    char field[160];
+                    snprintf(field, sizeof field, "%s", cerr.field);
+                    for (int k = 0; k < 3; k++)
+                        if (strcmp(cerr.field, sweep_fields[k]) == 0)
+                            snprintf(field, sizeof field, "%s[%zu]",
+                                     sweep_lists[k], idx[k]);
+                    http_reply_problem(req, MHD_HTTP_BAD_REQUEST,
+                                       "invalid-field", field,
+                                       json_pack("{s:i}", "point", (int)done),
+                                       "point %zu: %s%s%s", done, field,
+                                       field[0] ? ": " : "", cerr.message);
+                    goto out;
+                }
+                rc = jobs_spec_encode(&spec, &specs[done], hashes[done]);
+                if (rc != 0)
+                    goto oom;
+                snprintf(mill, sizeof mill, "%s", spec.mill);
+                sp[done] = specs[done];
+                hp[done] = hashes[done];
+                done++;
+            }
+    for (size_t i = 0; i < total; i++)
+        mp[i] = mill;
+    json_object_set_new(grid, "mill", json_string(mill));
+    grid_text = json_dumps(grid, JSON_COMPACT | JSON_REAL_PRECISION(17));
+    if (grid_text == NULL)
+        goto oom;
+    c = store_acquire(app->store);
+    e = store_sweep_create(c, mill, grid_text, total, sp, hp, mp,
+                           app->cfg->max_queue, app->cfg->max_attempts,
+                           &sweep_id, ids, &fresh);
+    if (e == STORE_OK) {
+        char loc[64];
+        if (fresh > 0)
+            workers_ring(app->workers);
+        snprintf(loc, sizeof loc, "/v1/sweeps/%lld", (long long)sweep_id);
+        http_reply_header(req, "Location", loc);
+        sweeps_reply(req, c, sweep_id, MHD_HTTP_ACCEPTED);
+    } else if (e == STORE_EFULL) {
+        http_reply_header(req, "Retry-After", "10");
+        http_reply_problem(req, MHD_HTTP_TOO_MANY_REQUESTS, "queue-full", "",
+                           NULL,
+                           "the sweep's %zu jobs do not fit in the "
+                           "queue (--max-queue %lld)",
+                           total, app->cfg->max_queue);
+    } else {
+        http_reply_problem(req, e == STORE_EBUSY ? 503 : 500,
+                           e == STORE_EBUSY ? "busy" : "internal", "", NULL,
+                           "the sweep could not be stored (%s)",
+                           store_strerror(e));
+    }
+    goto out;
+oom:
+    http_reply_problem(req, MHD_HTTP_INTERNAL_SERVER_ERROR, "internal", "",
+                       NULL, "out of memory");
+out:
+    store_release(app->store, c);
+    for (size_t i = 0; specs != NULL && i < total; i++)
+        free(specs[i]);
+    free(specs);
+    free(hashes);
+    free(sp);
+    free(hp);
+    free(mp);
+    free(ids);
+    free(grid_text);
+    json_decref(grid);
+    json_decref(shared);
+    json_decref(body);
+}
+
+static void sweeps_get(struct http_req *req)
+{
+    struct app *app = http_req_app(req);
+    struct store_conn *c = store_acquire(app->store);
+
+    sweeps_reply(req, c, http_req_id(req), MHD_HTTP_OK);
+    store_release(app->store, c);
+}
+
+static const struct route api_sweeps_routes[] = {
+    {"POST", "/v1/sweeps", sweeps_create, ROUTE_WRITE | ROUTE_JSON_BODY},
+    {"GET", "/v1/sweeps/{id}", sweeps_get, 0},
+};
+
+const struct route_module api_sweeps = {"sweeps", api_sweeps_routes,
+                                        sizeof api_sweeps_routes /
+                                            sizeof api_sweeps_routes[0]};

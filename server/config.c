@@ -1,0 +1,343 @@
+/*
+ * config.c — flag and config-file parsing. Every setting has one name,
+ * used both as "--name value" (or "--name=value") and as "name = value" in
+ * the file, so the two can never drift apart. Values are parsed strictly:
+ * a number with trailing junk or out of its range is an error, not a
+ * silent default.
+ */
+#include "config.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "millsim.h"
+#include "util.h"
+
+static const char config_usage_text[] =
+    "usage: millsimd [options]\n"
+    "  --config FILE            read \"key = value\" lines (keys = flag "
+    "names)\n"
+    "  --listen HOST:PORT       default 127.0.0.1:8080; port 0 = any free "
+    "port\n"
+    "  --port-file FILE         write the bound port there once listening\n"
+    "  --db PATH                SQLite database, default ./millsim.db\n"
+    "  --workers N              DEM worker threads, default: cores\n"
+    "  --sim-threads N          OpenMP threads per job, default 1\n"
+    "  --http-threads N         HTTP thread pool, default: cores\n"
+    "  --max-queue N            queued jobs before 429, default 10000\n"
+    "  --max-body BYTES         request body cap, default 1048576\n"
+    "  --token-file FILE        bearer token required for writes\n"
+    "  --cors-origin ORIGIN     allowed browser origin (or *)\n"
+    "  --log-format text|json   default text\n"
+    "  --log-level debug|info|warn|error   default info\n"
+    "  --connection-limit N     default 512\n"
+    "  --per-ip-limit N         connections per client IP, default 64 (0 = "
+    "off)\n"
+    "  --connection-timeout S   idle connection timeout, default 15\n"
+    "  --max-attempts N         claims of a job before it fails, default 3\n"
+    "  --idempotency-ttl S      how long Idempotency-Keys replay, default "
+    "86400\n"
+    "  --shutdown-timeout S     wait for open connections on SIGTERM, "
+    "default 5\n"
+    "  --help, --version\n";
+
+const char *config_usage(void)
+{
+    return config_usage_text;
+}
+
+static int config_cores(void)
+{
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n > 0 && n < 1024 ? (int)n : 1;
+}
+
+void config_defaults(struct config *cfg)
+{
+    memset(cfg, 0, sizeof *cfg);
+    snprintf(cfg->listen_host, sizeof cfg->listen_host, "127.0.0.1");
+    cfg->listen_port = 8080;
+    snprintf(cfg->db_path, sizeof cfg->db_path, "./millsim.db");
+    cfg->log_format = LOG_FORMAT_TEXT;
+    cfg->log_level = LOG_INFO;
+    cfg->workers = config_cores();
+    cfg->sim_threads = 1;
+    cfg->http_threads = config_cores();
+    cfg->max_queue = 10000;
+    cfg->max_body = 1024 * 1024;
+    cfg->connection_limit = 512;
+    cfg->per_ip_limit = 64;
+    cfg->connection_timeout_s = 15;
+    cfg->max_attempts = 3;
+    cfg->idempotency_ttl_s = 86400;
+    cfg->shutdown_timeout_s = 5;
+}
+
+static int config_str(char *dst, size_t cap, const char *key, const char *v,
+                      char *err, size_t errlen)
+{
+    if (strlen(v) >= cap) {
+        snprintf(err, errlen, "%s: value too long (at most %zu bytes)", key,
+                 cap - 1);
+        return -1;
+    }
+    memcpy(dst, v, strlen(v) + 1);
+    return 0;
+}
+
+static int config_int(int *dst, const char *key, const char *v, long long lo,
+                      long long hi, char *err, size_t errlen)
+{
+    long long n;
+
+    if (util_parse_long(v, lo, hi, &n) != 0) {
+        snprintf(err, errlen,
+                 "%s: expected an integer in %lld..%lld, got "
+                 "\"%.64s\"",
+                 key, lo, hi, v);
+        return -1;
+    }
+    *dst = (int)n;
+    return 0;
+}
+
+static int config_ll(long long *dst, const char *key, const char *v,
+                     long long lo, long long hi, char *err, size_t errlen)
+{
+    if (util_parse_long(v, lo, hi, dst) != 0) {
+        snprintf(err, errlen,
+                 "%s: expected an integer in %lld..%lld, got "
+                 "\"%.64s\"",
+                 key, lo, hi, v);
+        return -1;
+    }
+    return 0;
+}
+
+/* "127.0.0.1:8080", "[::1]:8080", "localhost:80" (localhost only). */
+static int config_listen(struct config *cfg, const char *v, char *err,
+                         size_t errlen)
+{
+    const char *colon;
+    size_t hostlen;
+    long long port;
+
+    if (v[0] == '[') {
+        const char *close = strchr(v, ']');
+        if (close == NULL || close[1] != ':')
+            goto bad;
+        hostlen = (size_t)(close - v - 1);
+        colon = close + 1;
+        if (hostlen == 0 || hostlen >= sizeof cfg->listen_host)
+            goto bad;
+        memcpy(cfg->listen_host, v + 1, hostlen);
+        cfg->listen_ipv6 = 1;
+    } else {
+        colon = strrchr(v, ':');
+        if (colon == NULL)
+            goto bad;
+        hostlen = (size_t)(colon - v);
+        if (hostlen == 0 || hostlen >= sizeof cfg->listen_host)
+            goto bad;
+        memcpy(cfg->listen_host, v, hostlen);
+        cfg->listen_ipv6 = 0;
+    }
+    cfg->listen_host[hostlen] = '\0';
+    if (strcmp(cfg->listen_host, "localhost") == 0)
+        snprintf(cfg->listen_host, sizeof cfg->listen_host, "127.0.0.1");
+    if (util_parse_long(colon + 1, 0, 65535, &port) != 0)
+        goto bad;
+    cfg->listen_port = (int)port;
+    return 0;
+bad:
+    snprintf(err, errlen,
+             "listen: expected HOST:PORT or [V6]:PORT with a "
+             "numeric address and port 0..65535, got \"%.64s\"",
+             v);
+    return -1;
+}
+
+/* Apply one setting. Returns 0, or -1 with err. */
+static int config_set(struct config *cfg, const char *key, const char *v,
+                      char *err, size_t errlen)
+{
+    if (strcmp(key, "listen") == 0)
+        return config_listen(cfg, v, err, errlen);
+    if (strcmp(key, "db") == 0)
+        return config_str(cfg->db_path, sizeof cfg->db_path, key, v, err,
+                          errlen);
+    if (strcmp(key, "port-file") == 0)
+        return config_str(cfg->port_file, sizeof cfg->port_file, key, v, err,
+                          errlen);
+    if (strcmp(key, "token-file") == 0)
+        return config_str(cfg->token_file, sizeof cfg->token_file, key, v, err,
+                          errlen);
+    if (strcmp(key, "cors-origin") == 0)
+        return config_str(cfg->cors_origin, sizeof cfg->cors_origin, key, v,
+                          err, errlen);
+    if (strcmp(key, "log-format") == 0) {
+        if (strcmp(v, "text") == 0)
+            cfg->log_format = LOG_FORMAT_TEXT;
+        else if (strcmp(v, "json") == 0)
+            cfg->log_format = LOG_FORMAT_JSON;
+        else {
+            snprintf(err, errlen, "log-format: expected text or json");
+            return -1;
+        }
+        return 0;
+    }
+    if (strcmp(key, "log-level") == 0) {
+        static const char *const names[] = {"debug", "info", "warn", "error"};
+        for (int i = 0; i < 4; i++) {
+            if (strcmp(v, names[i]) == 0) {
+                cfg->log_level = (enum log_level)i;
+                return 0;
+            }
+        }
+        snprintf(err, errlen, "log-level: expected debug|info|warn|error");
+        return -1;
+    }
+    if (strcmp(key, "workers") == 0)
+        return config_int(&cfg->workers, key, v, 1, 256, err, errlen);
+    if (strcmp(key, "sim-threads") == 0)
+        return config_int(&cfg->sim_threads, key, v, 1, 256, err, errlen);
+    if (strcmp(key, "http-threads") == 0)
+        return config_int(&cfg->http_threads, key, v, 1, 256, err, errlen);
+    if (strcmp(key, "max-queue") == 0)
+        return config_ll(&cfg->max_queue, key, v, 1, 100000000, err, errlen);
+    if (strcmp(key, "max-body") == 0)
+        return config_ll(&cfg->max_body, key, v, 1024, 64 * 1024 * 1024, err,
+                         errlen);
+    if (strcmp(key, "connection-limit") == 0)
+        return config_int(&cfg->connection_limit, key, v, 1, 65536, err,
+                          errlen);
+    if (strcmp(key, "per-ip-limit") == 0)
+        return config_int(&cfg->per_ip_limit, key, v, 0, 65536, err, errlen);
+    if (strcmp(key, "connection-timeout") == 0)
+        return config_int(&cfg->connection_timeout_s, key, v, 1, 3600, err,
+                          errlen);
+    if (strcmp(key, "max-attempts") == 0)
+        return config_int(&cfg->max_attempts, key, v, 1, 100, err, errlen);
+    if (strcmp(key, "idempotency-ttl") == 0)
+        return config_ll(&cfg->idempotency_ttl_s, key, v, 1, 365LL * 86400, err,
+                         errlen);
+    if (strcmp(key, "shutdown-timeout") == 0)
+        return config_int(&cfg->shutdown_timeout_s, key, v, 0, 3600, err,
+                          errlen);
+    snprintf(err, errlen, "unknown setting \"%.64s\" (see --help)", key);
+    return -1;
+}
+
+static char *config_trim(char *s)
+{
+    char *e;
+
+    while (*s == ' ' || *s == '\t')
+        s++;
+    e = s + strlen(s);
+    while (e > s &&
+           (e[-1] == ' ' || e[-1] == '\t' || e[-1] == '\n' || e[-1] == '\r'))
+        *--e = '\0';
+    return s;
+}
+
+static int config_load_file(struct config *cfg, const char *path, char *err,
+                            size_t errlen)
+{
+    FILE *f = fopen(path, "r");
+    char line[2048];
+    int lineno = 0;
+    int rc = 0;
+
+    if (f == NULL) {
+        snprintf(err, errlen, "config: cannot open %.200s", path);
+        return -1;
+    }
+    while (fgets(line, sizeof line, f) != NULL) {
+        char *s = config_trim(line), *eq, *key, *val;
+        char sub[512];
+
+        lineno++;
+        if (*s == '\0' || *s == '#')
+            continue;
+        eq = strchr(s, '=');
+        if (eq == NULL) {
+            snprintf(err, errlen, "%.200s:%d: expected key = value", path,
+                     lineno);
+            rc = -1;
+            break;
+        }
+        *eq = '\0';
+        key = config_trim(s);
+        val = config_trim(eq + 1);
+        if (strcmp(key, "config") == 0 ||
+            config_set(cfg, key, val, sub, sizeof sub) != 0) {
+            snprintf(err, errlen, "%.200s:%d: %s", path, lineno,
+                     strcmp(key, "config") == 0 ? "config cannot nest" : sub);
+            rc = -1;
+            break;
+        }
+    }
+    fclose(f);
+    return rc;
+}
+
+int config_parse(struct config *cfg, int argc, char **argv, char *err,
+                 size_t errlen)
+{
+    /* First pass: --help, --version and --config, so the file is applied
+     * before the flags that override it. */
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            fputs(config_usage_text, stdout);
+            return 1;
+        }
+        if (strcmp(a, "--version") == 0) {
+            printf("millsimd %s\n", MS_VERSION);
+            return 1;
+        }
+        if (strcmp(a, "--config") == 0 && i + 1 < argc) {
+            if (config_load_file(cfg, argv[i + 1], err, errlen) != 0)
+                return -1;
+            i++;
+        } else if (strncmp(a, "--config=", 9) == 0) {
+            if (config_load_file(cfg, a + 9, err, errlen) != 0)
+                return -1;
+        }
+    }
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        char key[64];
+        const char *val;
+        const char *eq;
+
+        if (strncmp(a, "--", 2) != 0) {
+            snprintf(err, errlen, "unexpected argument \"%.64s\"", a);
+            return -1;
+        }
+        eq = strchr(a, '=');
+        if (eq != NULL) {
+            size_t n = (size_t)(eq - a - 2);
+            if (n >= sizeof key)
+                n = sizeof key - 1;
+            memcpy(key, a + 2, n);
+            key[n] = '\0';
+            val = eq + 1;
+        } else {
+            snprintf(key, sizeof key, "%s", a + 2);
+            if (i + 1 >= argc) {
+                snprintf(err, errlen, "--%s needs a value", key);
+                return -1;
+            }
+            val = argv[++i];
+        }
+        if (strcmp(key, "config") == 0)
+            continue;
+        if (config_set(cfg, key, val, err, errlen) != 0)
+            return -1;
+    }
+    return 0;
+}

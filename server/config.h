@@ -1,0 +1,52 @@
+/*
+ * config.h — the daemon's settings: command-line flags and an optional
+ * config file of "key = value" lines whose keys are the flag names without
+ * the leading dashes. Flags given on the command line win over the file.
+ */
+#ifndef MS_CONFIG_H
+#define MS_CONFIG_H
+
+#include <stddef.h>
+
+#include "log.h"
+
+#define CONFIG_PATH_MAX 1024
+
+struct config {
+    char listen_host[256]; /* IPv4 dotted quad or IPv6 literal */
+    int listen_port;       /* 0 = ephemeral */
+    int listen_ipv6;       /* listen_host is an IPv6 literal */
+    char db_path[CONFIG_PATH_MAX];
+    char port_file[CONFIG_PATH_MAX]; /* "" = none */
+    char token_file[CONFIG_PATH_MAX];
+    char cors_origin[512]; /* "" = no CORS headers; "*" or one origin */
+    enum log_format log_format;
+    enum log_level log_level;
+    int workers;         /* DEM worker threads */
+    int sim_threads;     /* OpenMP threads per job */
+    int http_threads;    /* MHD thread pool size */
+    long long max_queue; /* queued jobs before 429 */
+    long long max_body;  /* request body cap, bytes */
+    int connection_limit;
+    int per_ip_limit;
+    int connection_timeout_s;
+    int max_attempts; /* claims of a job before it is failed */
+    long long idempotency_ttl_s;
+    int shutdown_timeout_s; /* wait for connections to close on SIGTERM */
+};
+
+/* Fill *cfg with the defaults (listen 127.0.0.1:8080, ./millsim.db, ...). */
+void config_defaults(struct config *cfg);
+
+/*
+ * Parse argv (and the file named by --config). Returns 0 on success,
+ * 1 when --help or --version printed something (exit 0), -1 on error with
+ * a message in err.
+ */
+int config_parse(struct config *cfg, int argc, char **argv, char *err,
+                 size_t errlen);
+
+/* The usage text for --help. */
+const char *config_usage(void);
+
+#endif /* MS_CONFIG_H */

@@ -1,0 +1,82 @@
+/*
+ * http.h — the libmicrohttpd front end and the request/response API that
+ * route handlers use.
+ *
+ * Threading: MHD runs an internal thread pool (epoll). A handler runs on
+ * one of those threads, must never block for long (no simulation, only
+ * short SQLite transactions) and ends with exactly one http_reply_*()
+ * call. Everything reached through a struct http_req is valid until the
+ * handler returns.
+ */
+#ifndef MS_HTTP_H
+#define MS_HTTP_H
+
+#include <jansson.h>
+#include <stddef.h>
+#include <stdint.h>
+
+struct app;
+struct http;
+struct http_req;
+
+typedef void (*http_handler_fn)(struct http_req *req);
+
+/* Start listening on cfg->listen_host:listen_port; *out_port gets the
+ * bound port (useful with port 0). 0, or -1 with err. */
+int http_start(struct app *app, struct http **out, int *out_port, char *err,
+               size_t errlen);
+/* Stop accepting new connections (SIGTERM); open ones are served. */
+void http_quiesce(struct http *h);
+/* Connections currently open. */
+unsigned http_connections(struct http *h);
+/* Close everything and free h (NULL-safe). */
+void http_stop(struct http *h);
+
+/* ---------------------------------------------------- for handlers */
+
+struct app *http_req_app(const struct http_req *req);
+const char *http_req_method(const struct http_req *req);
+const char *http_req_path(const struct http_req *req);
+const char *http_req_request_id(const struct http_req *req);
+/* Who is calling: "token" with a valid bearer token, else "anonymous". */
+const char *http_req_principal(const struct http_req *req);
+/* The i-th {param} of the route pattern (NULL past the last). */
+const char *http_req_param(const struct http_req *req, size_t i);
+/* The first {id} parameter, already checked by the router (1..INT64_MAX). */
+int64_t http_req_id(const struct http_req *req);
+/* A request header (case-insensitive name) or NULL. */
+const char *http_req_header(const struct http_req *req, const char *name);
+/* A query argument or NULL. */
+const char *http_req_query(const struct http_req *req, const char *key);
+/* Check the query string: every key in allowed (NULL-terminated), none
+ * repeated. On failure replies 400 and returns -1. */
+int http_req_query_check(struct http_req *req, const char *const *allowed);
+/* The raw body (may be empty). */
+const char *http_req_body(const struct http_req *req, size_t *len);
+/* Parse the body as a JSON object (strict: duplicate keys, trailing bytes,
+ * NaN, overflowing numbers are errors). NULL after replying 400. New ref. */
+json_t *http_req_json_body(struct http_req *req);
+
+/* Add a response header (copied). Call before or after the body. */
+void http_reply_header(struct http_req *req, const char *name,
+                       const char *value);
+/* Reply with a JSON document (stolen, NULL = 500). */
+void http_reply_json(struct http_req *req, unsigned status, json_t *body);
+/* Reply with a malloc'd buffer (stolen; NULL = 500). */
+void http_reply_buf(struct http_req *req, unsigned status,
+                    const char *content_type, char *buf, size_t len);
+/* Reply with static bytes (not copied). */
+void http_reply_static(struct http_req *req, unsigned status,
+                       const char *content_type, const char *buf, size_t len);
+/*
+ * RFC 9457 problem: {"type": "/problems/<type>", "title", "status",
+ * "detail", "instance", "request_id", "field"}. type is a slug from the
+ * table in http.c ("invalid-field", "not-found", ...); field names the
+ * offending input (JSON path, header, query key or "" for the request).
+ * extra (stolen, may be NULL) adds members.
+ */
+void http_reply_problem(struct http_req *req, unsigned status, const char *type,
+                        const char *field, json_t *extra, const char *fmt, ...)
+    __attribute__((format(printf, 6, 7)));
+
+#endif /* MS_HTTP_H */

@@ -1,0 +1,203 @@
+/*
+ * jobs.c — see jobs.h. Duplicate submissions are the common case for
+ * planning scripts that re-ask the same question, so a spec whose live job
+ * exists is answered from a read-only lookup, without taking the write
+ * lock; only a miss (or an Idempotency-Key, which must be recorded) goes
+ * through store_job_submit's BEGIN IMMEDIATE transaction, which repeats
+ * the lookup under the lock.
+ */
+#include "jobs.h"
+
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "app.h"
+#include "codec.h"
+#include "config.h"
+#include "util.h"
+#include "workers.h"
+
+int jobs_spec_encode(const struct ms_spec *spec, char **out_json,
+                     char out_hash[65])
+{
+    char *canon = codec_spec_canonical(spec);
+    json_t *obj = NULL;
+    char *text = NULL;
+    int rc = -1;
+
+    if (canon == NULL)
+        goto out;
+    if (util_sha256_hex(canon, strlen(canon), out_hash) != 0)
+        goto out;
+    obj = codec_spec_to_json(spec);
+    if (obj == NULL)
+        goto out;
+    text = json_dumps(obj, JSON_COMPACT | JSON_REAL_PRECISION(17));
+    if (text == NULL)
+        goto out;
+    *out_json = text;
+    rc = 0;
+out:
+    json_decref(obj);
+    free(canon);
+    return rc;
+}
+
+static enum jobs_err jobs_map(enum store_err e)
+{
+    switch (e) {
+    case STORE_OK:
+        return JOBS_OK;
+    case STORE_EFULL:
+        return JOBS_EFULL;
+    case STORE_ECONFLICT:
+        return JOBS_ECONFLICT;
+    case STORE_EBUSY:
+        return JOBS_EBUSY;
+    default:
+        return JOBS_EIO;
+    }
+}
+
+enum jobs_err jobs_submit_ex(struct app *app, struct store_conn *c,
+                             const struct ms_spec *spec, const char *principal,
+                             const char *idem_key, struct jobs_submit_out *out)
+{
+    struct store_conn *own = NULL;
+    struct jobs_submit_out res = {0};
+    char *json = NULL;
+    char hash[65];
+    enum store_err e;
+    enum jobs_err err = JOBS_EIO;
+
+    if (atomic_load(&app->draining))
+        return JOBS_EDRAINING;
+    if (jobs_spec_encode(spec, &json, hash) != 0)
+        return JOBS_EIO;
+    if (c == NULL)
+        c = own = store_acquire(app->store);
+    if (idem_key == NULL) {
+        e = store_job_find_live(c, hash, &res.id);
+        if (e == STORE_OK) {
+            res.existing = 1;
+            res.status = 200;
+            err = JOBS_OK;
+            goto out;
+        }
+        if (e != STORE_ENOTFOUND) {
+            err = jobs_map(e);
+            goto out;
+        }
+    }
+    {
+        struct store_submit in = {
+            .mill = spec->mill,
+            .spec_json = json,
+            .spec_hash = hash,
+            .idem_principal = idem_key ? (principal ? principal : "") : NULL,
+            .idem_key = idem_key,
+            .max_queue = app->cfg->max_queue,
+            .max_attempts = app->cfg->max_attempts,
+            .idem_ttl_s = app->cfg->idempotency_ttl_s,
+        };
+        struct store_submit_out so;
+
+        e = store_job_submit(c, &in, &so);
+        if (e != STORE_OK) {
+            err = jobs_map(e);
+            goto out;
+        }
+        res.id = so.id;
+        res.existing = so.existing;
+        res.replayed = so.replayed;
+        res.status = so.status;
+        if (so.status == 202 && !so.replayed)
+            workers_ring(app->workers);
+        err = JOBS_OK;
+    }
+out:
+    if (own != NULL)
+        store_release(app->store, own);
+    free(json);
+    if (err == JOBS_OK)
+        *out = res;
+    return err;
+}
+
+enum jobs_err jobs_submit(struct app *app, const struct ms_spec *spec,
+                          int64_t *out_id, int *out_existing)
+{
+    struct jobs_submit_out o;
+    enum jobs_err err = jobs_submit_ex(app, NULL, spec, NULL, NULL, &o);
+
+    if (err == JOBS_OK) {
+        *out_id = o.id;
+        *out_existing = o.existing;
+    }
+    return err;
+}
+
+/* Append s as a JSON string literal. */
+static void jobs_sb_string(struct util_sb *sb, const char *s)
+{
+    json_t *j = json_string(s);
+    char *t = j ? json_dumps(j, JSON_ENCODE_ANY) : NULL;
+
+    util_sb_puts(sb, t ? t : "\"(not UTF-8)\"");
+    free(t);
+    json_decref(j);
+}
+
+static void jobs_sb_time(struct util_sb *sb, const char *key, int64_t ms)
+{
+    char ts[40];
+
+    if (ms <= 0) {
+        util_sb_printf(sb, ",\"%s\":null", key);
+        return;
+    }
+    util_format_time(ms, ts, sizeof ts);
+    util_sb_printf(sb, ",\"%s\":\"%s\"", key, ts);
+}
+
+void jobs_render_sb(const struct store_job *job, struct util_sb *sb)
+{
+    const char *state = store_state_name(job->state);
+
+    util_sb_printf(sb,
+                   "{\"id\":%lld,\"state\":\"%s\",\"progress\":%.4g,"
+                   "\"mill\":\"%s\"",
+                   (long long)job->id, state ? state : "unknown", job->progress,
+                   job->mill);
+    jobs_sb_time(sb, "created_at", job->created_at);
+    jobs_sb_time(sb, "started_at", job->started_at);
+    jobs_sb_time(sb, "finished_at", job->finished_at);
+    util_sb_printf(sb, ",\"attempts\":%d,\"cancel_requested\":%s",
+                   job->attempts, job->cancel_requested ? "true" : "false");
+    util_sb_puts(sb, ",\"error\":");
+    if (job->error != NULL)
+        jobs_sb_string(sb, job->error);
+    else
+        util_sb_puts(sb, "null");
+    util_sb_printf(sb,
+                   ",\"links\":{\"self\":\"/v1/jobs/%lld\","
+                   "\"spectrum\":\"/v1/jobs/%lld/spectrum\"}",
+                   (long long)job->id, (long long)job->id);
+    util_sb_puts(sb, ",\"spec\":");
+    util_sb_puts(sb, job->spec ? job->spec : "null");
+    util_sb_puts(sb, ",\"result\":");
+    util_sb_puts(sb, job->state == STORE_DONE && job->result ? job->result
+                                                             : "null");
+    util_sb_puts(sb, "}");
+}
+
+char *jobs_render(const struct store_job *job, size_t *out_len)
+{
+    struct util_sb sb;
+
+    util_sb_init(&sb, 64 * 1024 * 1024);
+    jobs_render_sb(job, &sb);
+    return util_sb_finish(&sb, out_len);
+}

@@ -1,0 +1,235 @@
+/*
+ * main.c — millsimd: start-up and shutdown.
+ *
+ * Order matters:
+ *   1. block SIGTERM/SIGINT/SIGHUP before any thread exists, so every
+ *      thread inherits the mask and only main's sigwait() sees them;
+ *   2. config, log, json_object_seed(0) (before threads, as jansson asks);
+ *   3. store: migrations, then recovery (running -> queued) before any
+ *      worker can claim;
+ *   4. workers, then HTTP; the bound port is printed and written to
+ *      --port-file only once requests can be served;
+ *   5. on SIGTERM/SIGINT: draining (writes 503), stop accepting, wait for
+ *      open connections up to --shutdown-timeout, stop MHD, stop the
+ *      workers (running jobs go back to queued), close the store, exit 0.
+ *      A second signal exits at once.
+ */
+#include <errno.h>
+#include <jansson.h>
+#include <pthread.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "app.h"
+#include "config.h"
+#include "http.h"
+#include "log.h"
+#include "metrics.h"
+#include "millsim.h"
+#include "router.h"
+#include "store.h"
+#include "util.h"
+#include "workers.h"
+
+static void main_sqlite_log(void *ctx, int code, const char *msg)
+{
+    (void)ctx;
+    /* Schema changes and WAL recovery notices are routine. */
+    if ((code & 0xff) == SQLITE_SCHEMA || (code & 0xff) == SQLITE_NOTICE)
+        return;
+    log_msg((code & 0xff) == SQLITE_WARNING ? LOG_WARN : LOG_ERROR, "sqlite",
+            "(%d) %s", code, msg);
+}
+
+/* Read the token file: the first line, trimmed. Stores its SHA-256 only. */
+static int main_load_token(struct app *app, const char *path, char *err,
+                           size_t errlen)
+{
+    char line[1024];
+    struct stat sb;
+    FILE *f = fopen(path, "r");
+    size_t n;
+
+    if (f == NULL) {
+        snprintf(err, errlen, "token-file: cannot open %.200s", path);
+        return -1;
+    }
+    if (fstat(fileno(f), &sb) == 0 && (sb.st_mode & 0077) != 0)
+        log_msg(LOG_WARN, "token_file",
+                "%s is readable by others; chmod 600 it", path);
+    if (fgets(line, sizeof line, f) == NULL)
+        line[0] = '\0';
+    fclose(f);
+    n = strlen(line);
+    while (n > 0 && (line[n - 1] == '\n' || line[n - 1] == '\r' ||
+                     line[n - 1] == ' ' || line[n - 1] == '\t'))
+        line[--n] = '\0';
+    if (n < 16) {
+        snprintf(err, errlen,
+                 "token-file: the token must have at least 16 "
+                 "characters");
+        return -1;
+    }
+    if (util_sha256(line, n, app->token_sha256) != 0) {
+        snprintf(err, errlen, "token-file: hashing failed");
+        return -1;
+    }
+    memset(line, 0, sizeof line);
+    app->has_token = 1;
+    return 0;
+}
+
+static int main_write_port(const char *path, int port)
+{
+    char tmp[CONFIG_PATH_MAX + 8];
+    FILE *f;
+
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    f = fopen(tmp, "w");
+    if (f == NULL)
+        return -1;
+    fprintf(f, "%d\n", port);
+    if (fclose(f) != 0 || rename(tmp, path) != 0)
+        return -1;
+    return 0;
+}
+
+/* After the first signal: a second one means "exit now". */
+static void *main_second_signal(void *arg)
+{
+    sigset_t *set = arg;
+    int sig = 0;
+
+    if (sigwait(set, &sig) == 0) {
+        static const char msg[] = "second signal: exiting now\n";
+        if (write(2, msg, sizeof msg - 1) < 0) {
+            /* nothing left to do */
+        }
+        _exit(1);
+    }
+    return NULL;
+}
+
+int main(int argc, char **argv)
+{
+    static struct config cfg;
+    static struct app app;
+    struct store *store = NULL;
+    struct workers *workers = NULL;
+    struct http *http = NULL;
+    struct store_conn *c;
+    sigset_t set;
+    char err[512];
+    int port = 0, requeued = 0, failed = 0, sig = 0, rc;
+    pthread_t watcher;
+
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGHUP);
+    pthread_sigmask(SIG_BLOCK, &set, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    config_defaults(&cfg);
+    rc = config_parse(&cfg, argc, argv, err, sizeof err);
+    if (rc != 0) {
+        if (rc < 0)
+            fprintf(stderr, "millsimd: %s\n", err);
+        return rc < 0 ? 2 : 0;
+    }
+    log_init(cfg.log_format, cfg.log_level);
+    json_object_seed(0);
+    sqlite3_config(SQLITE_CONFIG_LOG, main_sqlite_log, NULL);
+    sqlite3_hard_heap_limit64(512LL * 1024 * 1024);
+    app.cfg = &cfg;
+    atomic_store(&app.draining, 0);
+    if (cfg.token_file[0] != '\0' &&
+        main_load_token(&app, cfg.token_file, err, sizeof err) != 0) {
+        log_msg(LOG_ERROR, "startup", "%s", err);
+        return 2;
+    }
+    if (router_init() != 0) {
+        log_msg(LOG_ERROR, "startup", "too many routes");
+        return 1;
+    }
+    metrics_set_routes(router_templates(), router_count());
+
+    if (store_open(cfg.db_path, cfg.http_threads + 2, &store, err,
+                   sizeof err) != STORE_OK) {
+        log_msg(LOG_ERROR, "startup", "database %s: %s", cfg.db_path, err);
+        return 1;
+    }
+    app.store = store;
+    c = store_acquire(store);
+    if (store_recover(c, cfg.idempotency_ttl_s, &requeued, &failed) !=
+        STORE_OK) {
+        store_release(store, c);
+        log_msg(LOG_ERROR, "startup", "recovery failed");
+        store_close(store);
+        return 1;
+    }
+    log_msg(LOG_INFO, "recovery",
+            "schema v%d, %d running job(s) requeued, "
+            "%d abandoned",
+            store_schema_version(c), requeued, failed);
+    store_release(store, c);
+    metrics_jobs_recovered(requeued);
+
+    if (workers_start(store, &cfg, &workers) != 0) {
+        log_msg(LOG_ERROR, "startup", "cannot start workers");
+        store_close(store);
+        return 1;
+    }
+    app.workers = workers;
+    if (http_start(&app, &http, &port, err, sizeof err) != 0) {
+        log_msg(LOG_ERROR, "startup", "%s", err);
+        workers_stop(workers);
+        store_close(store);
+        return 1;
+    }
+    log_msg(LOG_INFO, "listening",
+            "http://%s%s%s:%d (workers %d, http "
+            "threads %d, db %s)",
+            cfg.listen_ipv6 ? "[" : "", cfg.listen_host,
+            cfg.listen_ipv6 ? "]" : "", port, cfg.workers, cfg.http_threads,
+            cfg.db_path);
+    if (cfg.listen_port == 0) {
+        printf("%d\n", port);
+        fflush(stdout);
+    }
+    if (cfg.port_file[0] != '\0' && main_write_port(cfg.port_file, port) != 0)
+        log_msg(LOG_WARN, "port_file", "cannot write %s", cfg.port_file);
+    workers_ring(workers); /* recovered jobs */
+
+    for (;;) {
+        if (sigwait(&set, &sig) != 0)
+            continue;
+        if (sig == SIGHUP) {
+            log_msg(LOG_INFO, "signal", "SIGHUP ignored (restart to reload)");
+            continue;
+        }
+        break;
+    }
+    log_msg(LOG_INFO, "shutdown", "signal %d: draining", sig);
+    pthread_create(&watcher, NULL, main_second_signal, &set);
+    pthread_detach(watcher);
+    atomic_store(&app.draining, 1);
+    http_quiesce(http);
+    {
+        double deadline = util_mono_s() + cfg.shutdown_timeout_s;
+        while (http_connections(http) > 0 && util_mono_s() < deadline)
+            nanosleep(&(struct timespec){0, 20000000}, NULL);
+    }
+    http_stop(http);
+    workers_stop(workers);
+    store_close(store);
+    log_msg(LOG_INFO, "shutdown", "clean exit");
+    return 0;
+}

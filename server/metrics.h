@@ -1,0 +1,52 @@
+/*
+ * metrics.h — process-wide counters for GET /metrics (Prometheus text
+ * format 0.0.4). Counters are C11 atomics updated with relaxed ordering:
+ * cheap on the request path, and a scrape sees each counter consistent on
+ * its own (not a snapshot across counters, which Prometheus does not need).
+ * Labels are bounded: route *templates* from the router table, a fixed set
+ * of methods and status codes.
+ */
+#ifndef MS_METRICS_H
+#define MS_METRICS_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define METRICS_MAX_ROUTES 64
+
+/* Name the route templates (index = router's route index); the last index
+ * used for requests that matched no route is n. Call once at start. */
+void metrics_set_routes(const char *const *templates, size_t n);
+
+/* One answered request. route = index given to metrics_set_routes (n for
+ * unmatched), method = request method, status = HTTP status. */
+void metrics_http_observe(size_t route, const char *method, unsigned status,
+                          double seconds);
+
+/* Rejections by reason (body_too_large, queue_full, unauthorized, ...). */
+enum metrics_reject {
+    METRICS_REJECT_BODY_TOO_LARGE = 0,
+    METRICS_REJECT_QUEUE_FULL,
+    METRICS_REJECT_UNAUTHORIZED,
+    METRICS_REJECT_BAD_JSON,
+    METRICS_REJECT_INVALID,
+    METRICS_REJECT_DRAINING,
+    METRICS_REJECT_COUNT
+};
+void metrics_reject(enum metrics_reject reason);
+
+void metrics_inflight(int delta);
+
+/* A job ended: result is "done", "failed" or "cancelled"; particle_steps
+ * simulated (steps x media) is added to the total. */
+void metrics_job_finished(const char *result, double seconds,
+                          uint64_t particle_steps);
+void metrics_jobs_recovered(int n);
+
+/* Render everything, with the job gauges (jobs per state, indexed as enum
+ * store_state, and the queue depth) given by the caller. malloc'd text. */
+char *metrics_render(const int64_t *jobs_by_state, size_t nstates,
+                     const char *const *state_names, int workers_busy,
+                     int workers_total, size_t *out_len);
+
+#endif /* MS_METRICS_H */

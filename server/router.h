@@ -1,0 +1,63 @@
+/*
+ * router.h — the route table: {method, path pattern, handler, flags}.
+ * See the comment at the top of router.c for how a module adds routes.
+ */
+#ifndef MS_ROUTER_H
+#define MS_ROUTER_H
+
+#include <stddef.h>
+
+#include "http.h"
+
+enum route_flags {
+    ROUTE_WRITE = 1u,    /* needs the bearer token (when one is set) and
+                            answers 503 while the daemon shuts down */
+    ROUTE_JSON_BODY = 2u /* takes an application/json body (else 415) */
+};
+
+struct route {
+    const char *method;  /* "GET", "POST", "DELETE", ... (GET also
+                            answers HEAD) */
+    const char *pattern; /* "/v1/jobs/{id}": literal segments, {id} =
+                            [0-9]{1,19} (1..INT64_MAX), {name} = any other
+                            [A-Za-z0-9_.-]{1,64} segment */
+    http_handler_fn handler;
+    unsigned flags; /* enum route_flags */
+};
+
+/* What an api_xxx.c file exports: its routes. */
+struct route_module {
+    const char *name;
+    const struct route *routes;
+    size_t count;
+};
+
+#define ROUTE_PARAMS_MAX 4
+#define ROUTE_PARAM_LEN  72
+
+struct route_match {
+    const struct route *route; /* NULL when nothing matched */
+    size_t index;              /* flat index, for metrics */
+    size_t nparams;
+    char params[ROUTE_PARAMS_MAX][ROUTE_PARAM_LEN];
+    char allow[96]; /* for 405: methods of the matched path */
+};
+
+enum router_result {
+    ROUTER_OK = 0,
+    ROUTER_NOT_FOUND,         /* no pattern matches the path: 404 */
+    ROUTER_METHOD_NOT_ALLOWED /* a pattern matches, not the method: 405 */
+};
+
+/* Build the flat table from the registered modules (once, at start). */
+int router_init(void);
+
+/* Match a request; m->allow is filled for ROUTER_OK and 405 alike. */
+enum router_result router_match(const char *method, const char *path,
+                                struct route_match *m);
+
+/* Number of routes and their templates (for metrics labels). */
+size_t router_count(void);
+const char *const *router_templates(void);
+
+#endif /* MS_ROUTER_H */

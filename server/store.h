@@ -1,0 +1,241 @@
+/*
+ * store.h — the SQLite store: schema migrations, the jobs table as the
+ * queue, results, sweeps and idempotency keys.
+ *
+ * Threading: SQLite runs in multi-thread mode; a struct store_conn is used
+ * by one thread at a time. HTTP threads borrow a connection from the pool
+ * (store_acquire/store_release); each worker owns one (store_conn_open).
+ * Every write runs in a BEGIN IMMEDIATE transaction, so a transaction never
+ * fails half-way with SQLITE_BUSY after reading.
+ *
+ * Errors: functions return enum store_err (0 = STORE_OK); out-params are
+ * written only on success.
+ */
+#ifndef MS_STORE_H
+#define MS_STORE_H
+
+#include <sqlite3.h>
+#include <stddef.h>
+#include <stdint.h>
+
+enum store_err {
+    STORE_OK = 0,
+    STORE_ENOTFOUND, /* no such row (or nothing to claim) */
+    STORE_EFULL,     /* queue at max_queue */
+    STORE_ECONFLICT, /* state does not allow it / key reused with other body */
+    STORE_EBUSY,     /* database locked past the busy timeout */
+    STORE_ENOMEM,
+    STORE_EIO /* any other SQLite failure (logged) */
+};
+
+const char *store_strerror(enum store_err err);
+
+#define STORE_MUST_CHECK __attribute__((warn_unused_result))
+
+enum store_state {
+    STORE_QUEUED = 0,
+    STORE_RUNNING,
+    STORE_DONE,
+    STORE_FAILED,
+    STORE_CANCELLED,
+    STORE_NSTATES
+};
+
+/* "queued", ... ; NULL for an invalid value. */
+const char *store_state_name(enum store_state s);
+/* -1 for an unknown name. */
+int store_state_parse(const char *name);
+
+struct store;
+struct store_conn;
+
+/*
+ * Open (creating) the database, apply the embedded migrations whose number
+ * is above PRAGMA user_version, each in its own transaction, and create a
+ * pool of pool_size connections for HTTP threads. Refuses a database whose
+ * user_version is newer than this binary or whose application_id is not
+ * millsim's. err receives a one-line reason on failure.
+ */
+STORE_MUST_CHECK enum store_err store_open(const char *path, int pool_size,
+                                           struct store **out, char *err,
+                                           size_t errlen);
+/* Close every connection (NULL-safe). All borrowed connections must have
+ * been released and worker connections closed first. */
+void store_close(struct store *st);
+
+/* Borrow a pooled connection; blocks while all are in use. */
+struct store_conn *store_acquire(struct store *st);
+void store_release(struct store *st, struct store_conn *c);
+
+/* A dedicated connection (for a worker thread). */
+STORE_MUST_CHECK enum store_err store_conn_open(struct store *st,
+                                                struct store_conn **out);
+void store_conn_close(struct store_conn *c); /* NULL-safe */
+
+/* The raw handle, for modules that keep tables of their own (prepare,
+ * bind and finalize your own statements; never format SQL). */
+sqlite3 *store_conn_db(struct store_conn *c);
+/* BEGIN IMMEDIATE / COMMIT / ROLLBACK on c. */
+STORE_MUST_CHECK enum store_err store_begin(struct store_conn *c);
+STORE_MUST_CHECK enum store_err store_commit(struct store_conn *c);
+void store_rollback(struct store_conn *c);
+
+/* PRAGMA user_version of the open database. */
+int store_schema_version(struct store_conn *c);
+
+/* One row of jobs (+ its result when done). Strings are malloc'd. */
+struct store_job {
+    int64_t id;
+    enum store_state state;
+    char mill[32];
+    double progress;
+    int attempts;
+    int cancel_requested;
+    int64_t created_at, started_at, finished_at; /* ms; 0 = not yet */
+    char *spec;                                  /* resolved spec JSON */
+    char *error;                                 /* NULL unless failed */
+    char *result; /* result JSON, NULL unless done (and asked for) */
+};
+void store_job_cleanup(struct store_job *job); /* frees the strings */
+
+/* Read job id; with_result also loads results.body. */
+STORE_MUST_CHECK enum store_err store_job_get(struct store_conn *c, int64_t id,
+                                              int with_result,
+                                              struct store_job *out);
+
+/* The spectrum JSON of a done job (malloc'd). ENOTFOUND when there is no
+ * such job; ECONFLICT when it is not done; *out_state gets its state. */
+STORE_MUST_CHECK enum store_err store_job_spectrum(struct store_conn *c,
+                                                   int64_t id,
+                                                   enum store_state *out_state,
+                                                   char **out_spectrum);
+
+/* A live (queued, running or done) job with this spec hash, without
+ * taking the write lock. ENOTFOUND when none. */
+STORE_MUST_CHECK enum store_err store_job_find_live(struct store_conn *c,
+                                                    const char *spec_hash,
+                                                    int64_t *out_id);
+
+struct store_submit {
+    const char *mill;
+    const char *spec_json;
+    const char *spec_hash;
+    const char *idem_principal; /* NULL = no Idempotency-Key */
+    const char *idem_key;
+    long long max_queue;
+    int max_attempts;
+    long long idem_ttl_s;
+};
+
+struct store_submit_out {
+    int64_t id;
+    int existing; /* 1: an identical live job was returned */
+    int replayed; /* 1: answered from the Idempotency-Key record */
+    int status;   /* HTTP status of the (first) answer: 200 or 202 */
+};
+
+/*
+ * Submit one job in one transaction: replay an Idempotency-Key (ECONFLICT
+ * if it was used with another spec), else return a live job with the same
+ * hash (status 200), else insert a queued job (status 202; EFULL when
+ * max_queue jobs are queued), then record the key.
+ */
+STORE_MUST_CHECK enum store_err store_job_submit(struct store_conn *c,
+                                                 const struct store_submit *in,
+                                                 struct store_submit_out *out);
+
+/*
+ * Create a sweep of n points in one transaction: each point reuses a live
+ * job with its hash or inserts a queued one. EFULL (nothing written) when
+ * the new jobs would take the queue past max_queue. job_ids[] (n entries)
+ * and *out_new (number of jobs inserted) are written on success.
+ */
+STORE_MUST_CHECK enum store_err
+store_sweep_create(struct store_conn *c, const char *mill,
+                   const char *grid_json, size_t n, const char *const *specs,
+                   const char *const *hashes, const char *const *mills,
+                   long long max_queue, int max_attempts, int64_t *out_sweep_id,
+                   int64_t *job_ids, size_t *out_new);
+
+struct store_sweep {
+    int64_t id;
+    char mill[32];
+    char *grid; /* malloc'd */
+    int64_t created_at;
+};
+void store_sweep_cleanup(struct store_sweep *sw);
+
+/* Called for each row; nonzero stops the walk (and is returned). */
+typedef int (*store_job_fn)(void *ctx, const struct store_job *job);
+
+/* The sweep and, through fn, its jobs (with results) in grid order. */
+STORE_MUST_CHECK enum store_err store_sweep_get(struct store_conn *c,
+                                                int64_t id,
+                                                struct store_sweep *out,
+                                                store_job_fn fn, void *ctx);
+
+/*
+ * List jobs newest first: state < 0 means any, mill NULL means any,
+ * before_id 0 means from the newest; at most limit rows, with results.
+ * *out_more is 1 when rows beyond the limit exist.
+ */
+STORE_MUST_CHECK enum store_err store_job_list(struct store_conn *c, int state,
+                                               const char *mill,
+                                               int64_t before_id, int limit,
+                                               store_job_fn fn, void *ctx,
+                                               int *out_more);
+
+/*
+ * Cancel: a queued job becomes cancelled at once (*out_state CANCELLED);
+ * a running one gets cancel_requested = 1 (*out_state RUNNING) and its
+ * worker finishes it. ECONFLICT for a finished job (its state in
+ * *out_state), ENOTFOUND for none.
+ */
+STORE_MUST_CHECK enum store_err
+store_job_cancel(struct store_conn *c, int64_t id, enum store_state *out_state);
+
+/* ------------------------------------------------------- worker side */
+
+/* Claim the oldest queued job (state -> running, attempts + 1).
+ * ENOTFOUND when the queue is empty. *out has id, spec, attempts. */
+STORE_MUST_CHECK enum store_err store_job_claim(struct store_conn *c,
+                                                struct store_job *out);
+
+/* Record progress of a running job; *out_cancel gets cancel_requested. */
+STORE_MUST_CHECK enum store_err store_job_progress(struct store_conn *c,
+                                                   int64_t id, double progress,
+                                                   int *out_cancel);
+
+/* Result + state done in one transaction (only if still running). */
+STORE_MUST_CHECK enum store_err
+store_job_finish(struct store_conn *c, int64_t id, const char *result_json,
+                 const char *spectrum_json, int64_t particle_steps);
+
+/* state -> failed with the reason. */
+STORE_MUST_CHECK enum store_err store_job_fail(struct store_conn *c, int64_t id,
+                                               const char *error);
+
+/* running -> cancelled (a user asked). */
+STORE_MUST_CHECK enum store_err store_job_cancelled(struct store_conn *c,
+                                                    int64_t id);
+
+/* running -> queued with attempts - 1 (shutdown interrupted it: the claim
+ * does not count against max_attempts). */
+STORE_MUST_CHECK enum store_err store_job_requeue(struct store_conn *c,
+                                                  int64_t id);
+
+/*
+ * Start-up recovery, before any worker runs: every running job goes back
+ * to queued; a queued job that has been claimed max_attempts times fails
+ * ("crashed the daemon N times"); expired idempotency keys are purged.
+ */
+STORE_MUST_CHECK enum store_err store_recover(struct store_conn *c,
+                                              long long idem_ttl_s,
+                                              int *out_requeued,
+                                              int *out_failed);
+
+/* Number of jobs per state (counts[STORE_NSTATES]). */
+STORE_MUST_CHECK enum store_err store_job_counts(struct store_conn *c,
+                                                 int64_t *counts);
+
+#endif /* MS_STORE_H */

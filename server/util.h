@@ -1,0 +1,57 @@
+/*
+ * util.h — small helpers shared by the daemon's modules: strict integer
+ * parsing, wall-clock time, RFC 3339 formatting, SHA-256 (OpenSSL EVP) and
+ * a bounded string builder. No state, thread-safe.
+ */
+#ifndef MS_UTIL_H
+#define MS_UTIL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* Parse a job/sweep id: exactly [0-9]{1,19}, no sign, value in 1..INT64_MAX.
+ * Returns 0 and writes *out, or -1 (nothing written). */
+int util_parse_id(const char *s, int64_t *out);
+
+/* Parse a decimal integer in [min, max] with nothing after it. 0 or -1. */
+int util_parse_long(const char *s, long long min, long long max,
+                    long long *out);
+
+/* Milliseconds since the Unix epoch (CLOCK_REALTIME). */
+int64_t util_now_ms(void);
+
+/* Seconds of CLOCK_MONOTONIC, for durations. */
+double util_mono_s(void);
+
+/* "2024-05-01T12:00:00.123Z" into buf (at least 25 bytes). */
+void util_format_time(int64_t ms, char *buf, size_t len);
+
+/* Lower-case hex SHA-256 of data into hex (65 bytes with the NUL).
+ * Returns 0, or -1 when libcrypto fails. */
+int util_sha256_hex(const void *data, size_t len, char hex[65]);
+
+/* Raw SHA-256 (32 bytes). 0 or -1. */
+int util_sha256(const void *data, size_t len, unsigned char out[32]);
+
+/*
+ * A growable string with a hard cap (curl dynbuf's 'toobig'). On failure
+ * (allocation or cap) the buffer is marked failed and later appends are
+ * no-ops; util_sb_finish() then returns NULL.
+ */
+struct util_sb {
+    char *data;
+    size_t len, alloc, cap;
+    int failed;
+};
+
+void util_sb_init(struct util_sb *sb, size_t cap);
+void util_sb_append(struct util_sb *sb, const char *s, size_t n);
+void util_sb_puts(struct util_sb *sb, const char *s);
+void util_sb_printf(struct util_sb *sb, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+/* Hand the NUL-terminated text to the caller (free() it) and reset sb;
+ * NULL when any append failed (sb is freed then too). */
+char *util_sb_finish(struct util_sb *sb, size_t *out_len);
+void util_sb_cleanup(struct util_sb *sb);
+
+#endif /* MS_UTIL_H */
