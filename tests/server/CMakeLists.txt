@@ -1,0 +1,24 @@
+# Server tests: a C unit test of the store, and live-daemon tests in python3
+# (stdlib only) that start millsimd on 127.0.0.1 with port 0.
+add_executable(test_store test_store.c)
+target_link_libraries(test_store PRIVATE millsim_server ms_check)
+add_test(NAME server_store COMMAND test_store)
+
+find_program(MS_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT MS_PYTHON3)
+  find_program(MS_PYTHON3 NAMES python3)
+endif()
+
+set(MS_SERVER_TESTS server_store)
+if(MS_PYTHON3)
+  foreach(t api bad_requests crash concurrency)
+    add_test(NAME server_${t}
+             COMMAND ${MS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_${t}.py
+                     $<TARGET_FILE:millsimd>)
+    list(APPEND MS_SERVER_TESTS server_${t})
+  endforeach()
+  set_tests_properties(server_api server_crash PROPERTIES TIMEOUT 150)
+  set_tests_properties(server_bad_requests server_concurrency
+                       PROPERTIES TIMEOUT 90)
+endif()
+set_tests_properties(${MS_SERVER_TESTS} PROPERTIES LABELS server)

@@ -1,0 +1,178 @@
+"""msd.py — helpers for the live-daemon tests of millsimd (python3 stdlib only).
+
+A Daemon starts millsimd on 127.0.0.1 with port 0 and --port-file, on a
+database in a temporary directory, and talks to it with http.client.
+"""
+import http.client
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+SHORT = {"settle_s": 0.01, "warmup_s": 0.01, "measure_s": 0.02}
+
+
+def emax(**kw):
+    spec = {"mill": "emax", "speed_rpm": 800, "media_diameter_mm": 10,
+            "filling_ratio": 0.3, "time": dict(SHORT)}
+    spec.update(kw)
+    return spec
+
+
+def planetary(**kw):
+    spec = {"mill": "planetary", "speed_rpm": 400, "media_diameter_mm": 10,
+            "filling_ratio": 0.3, "time": dict(SHORT)}
+    spec.update(kw)
+    return spec
+
+
+class Failures:
+    def __init__(self):
+        self.n = 0
+        self.count = 0
+
+    def check(self, cond, what):
+        self.count += 1
+        if not cond:
+            self.n += 1
+            print("FAIL:", what, flush=True)
+        return cond
+
+    def report(self):
+        print("%d checks, %d failed" % (self.count, self.n), flush=True)
+        return 1 if self.n else 0
+
+
+class Daemon:
+    def __init__(self, binary, args=(), db=None, tmp=None):
+        self.binary = binary
+        self.tmp = tmp or tempfile.mkdtemp(prefix="millsimd-test-")
+        self.db = db or os.path.join(self.tmp, "test.db")
+        self.args = list(args)
+        self.proc = None
+        self.port = None
+
+    def start(self, timeout=20):
+        port_file = os.path.join(self.tmp, "port")
+        if os.path.exists(port_file):
+            os.unlink(port_file)
+        self.log = open(os.path.join(self.tmp, "daemon.log"), "ab")
+        cmd = [self.binary, "--listen", "127.0.0.1:0", "--db", self.db,
+               "--port-file", port_file, "--log-level", "warn"] + self.args
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL,
+                                     stderr=self.log)
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError("millsimd exited with %d; log in %s" %
+                                   (self.proc.returncode, self.tmp))
+            try:
+                with open(port_file) as f:
+                    text = f.read()
+                if text.endswith("\n"):
+                    self.port = int(text)
+                    return self
+            except FileNotFoundError:
+                pass
+            time.sleep(0.02)
+        raise RuntimeError("millsimd did not start")
+
+    def stop(self, sig=signal.SIGTERM, timeout=30):
+        if self.proc is None:
+            return None
+        self.proc.send_signal(sig)
+        try:
+            rc = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            rc = self.proc.wait()
+        self.proc = None
+        self.log.close()
+        return rc
+
+    def kill9(self):
+        return self.stop(signal.SIGKILL)
+
+    def conn(self, timeout=30):
+        return http.client.HTTPConnection("127.0.0.1", self.port,
+                                          timeout=timeout)
+
+    def request(self, method, path, body=None, headers=None, raw=False):
+        """-> (status, headers dict (lower-case), parsed JSON or text)."""
+        h = {}
+        if body is not None and not isinstance(body, (bytes, str)):
+            body = json.dumps(body)
+            h["Content-Type"] = "application/json"
+        if isinstance(body, str):
+            body = body.encode()
+        h.update(headers or {})
+        c = self.conn()
+        try:
+            c.request(method, path, body=body, headers=h)
+            r = c.getresponse()
+            data = r.read()
+            hdrs = {k.lower(): v for k, v in r.getheaders()}
+        finally:
+            c.close()
+        if raw:
+            return r.status, hdrs, data
+        ctype = hdrs.get("content-type", "")
+        if "json" in ctype and data:
+            return r.status, hdrs, json.loads(data)
+        return r.status, hdrs, data.decode("utf-8", "replace")
+
+    def wait_job(self, job_id, states=("done", "failed", "cancelled"),
+                 timeout=120):
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            st, _, job = self.request("GET", "/v1/jobs/%d" % job_id)
+            if st == 200 and job["state"] in states:
+                return job
+            time.sleep(0.02)
+        raise RuntimeError("job %d did not reach %s" % (job_id, states))
+
+
+def raw_http(port, data, timeout=10):
+    """Send raw bytes, return (status, body bytes) of the first response."""
+    s = socket.create_connection(("127.0.0.1", port), timeout=timeout)
+    try:
+        s.sendall(data)
+        buf = b""
+        while True:
+            try:
+                chunk = s.recv(65536)
+            except (ConnectionResetError, socket.timeout):
+                break
+            if not chunk:
+                break
+            buf += chunk
+            head, sep, rest = buf.partition(b"\r\n\r\n")
+            if sep:
+                n = 0
+                for line in head.split(b"\r\n")[1:]:
+                    k, _, v = line.partition(b":")
+                    if k.strip().lower() == b"content-length":
+                        n = int(v)
+                if len(rest) >= n:
+                    break
+    finally:
+        s.close()
+    head, _, rest = buf.partition(b"\r\n\r\n")
+    status = int(head.split(b" ")[1]) if head else 0
+    return status, head, rest
+
+
+def main(run, argv):
+    binary = argv[1]
+    f = Failures()
+    try:
+        run(f, binary)
+    except Exception as e:  # a crash of the test is a failure
+        import traceback
+        traceback.print_exc()
+        f.check(False, "exception: %r" % e)
+    sys.exit(f.report())
