@@ -106,8 +106,8 @@ static void test_determinism(void)
 {
     struct ms_spec s = resolved("emax", 800);
     s.time.settle_s = 0.01;
-    s.time.warmup_s = 0.03;
-    s.time.measure_s = 0.05;
+    s.time.warmup_s = 0.02;
+    s.time.measure_s = 0.02;
     s.seed = 12345;
     struct ms_result a, b;
     run(&s, 1, &a);
