@@ -11,8 +11,10 @@ import socket
 import subprocess
 import sys
 import tempfile
+import shutil
 import time
 
+TMPDIRS = []
 SHORT = {"settle_s": 0.01, "warmup_s": 0.01, "measure_s": 0.02}
 
 
@@ -50,7 +52,10 @@ class Failures:
 class Daemon:
     def __init__(self, binary, args=(), db=None, tmp=None):
         self.binary = binary
-        self.tmp = tmp or tempfile.mkdtemp(prefix="millsimd-test-")
+        if tmp is None:
+            tmp = tempfile.mkdtemp(prefix="millsimd-test-")
+            TMPDIRS.append(tmp)
+        self.tmp = tmp
         self.db = db or os.path.join(self.tmp, "test.db")
         self.args = list(args)
         self.proc = None
@@ -175,4 +180,9 @@ def main(run, argv):
         import traceback
         traceback.print_exc()
         f.check(False, "exception: %r" % e)
+    if f.n == 0:  # keep the databases and logs of a failed run
+        for t in TMPDIRS:
+            shutil.rmtree(t, ignore_errors=True)
+    else:
+        print("daemon logs and databases kept in", " ".join(TMPDIRS))
     sys.exit(f.report())
