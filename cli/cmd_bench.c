@@ -4,14 +4,16 @@
  * Cases (all Emax kinematics at 800 rpm, 5 or 10 mm zirconia media):
  *   emax-5mm, emax-10mm   the 125 mL oval jar at 0.3 filling (Eq. 3: about
  *                         338 and 42 media), 1 thread and all cores;
- *   cyl-300, cyl-10000    5 mm media in cylinders with diameter = length
- *                         sized so that 300 and 10,000 media are the same
- *                         0.3 bulk filling (52 mm and 168 mm), to show the
- *                         cost per particle-step is flat in N.
- * Windows are short (settle 0.02 s, warm-up 0.02 s, measure 0.1 s; --quick
- * 0.05 s) and every case is capped at a budget of particle-steps (windows
- * scaled down together), so the large charge does not take minutes.
- * The figures come from the core's own performance block.
+ *   cyl-300, cyl-3000,    5 mm media in cylinders of 52 mm diameter whose
+ *   cyl-10000             length grows with the media count (52, 520 and
+ *                         1733 mm: the same 0.3 filling), so every charge
+ *                         is in the same physical state per unit length and
+ *                         any change of the cost per particle-step is the
+ *                         algorithm's, not the physics' (a wider jar would
+ *                         still be falling when the timing ends).
+ * Every case runs the same windows: settle 0.05 s, warm-up 0.05 s, measure
+ * 0.1 s (--quick: 0.02 / 0.02 / 0.03 s, and no 10,000-media rows). The
+ * figures come from the core's own performance block (whole run).
  */
 #include "cmds.h"
 
@@ -28,19 +30,21 @@ struct bench_case {
     const char *name;
     double media_mm;
     int media_count;    /* 0: filling 0.3 of the mill's own jar */
-    double cylinder_mm; /* > 0: cylinder with diameter = length */
+    double cylinder_mm; /* > 0: cylinder of this diameter */
+    double length_mm;   /* and this length */
     int all_cores;      /* run with every core (else one thread) */
     int full_only;      /* skipped with --quick */
 };
 
 static const struct bench_case cases[] = {
-    {"emax-5mm", 5.0, 0, 0.0, 0, 0},
-    {"emax-5mm", 5.0, 0, 0.0, 1, 0},
-    {"emax-10mm", 10.0, 0, 0.0, 0, 0},
-    {"emax-10mm", 10.0, 0, 0.0, 1, 0},
-    {"cyl-300", 5.0, 300, 52.0, 0, 0},
-    {"cyl-10000", 5.0, 10000, 168.0, 0, 0},
-    {"cyl-10000", 5.0, 10000, 168.0, 1, 1},
+    {"emax-5mm", 5.0, 0, 0.0, 0.0, 0, 0},
+    {"emax-5mm", 5.0, 0, 0.0, 0.0, 1, 0},
+    {"emax-10mm", 10.0, 0, 0.0, 0.0, 0, 0},
+    {"emax-10mm", 10.0, 0, 0.0, 0.0, 1, 0},
+    {"cyl-300", 5.0, 300, 52.0, 52.0, 0, 0},
+    {"cyl-3000", 5.0, 3000, 52.0, 520.0, 0, 0},
+    {"cyl-10000", 5.0, 10000, 52.0, 1733.3, 0, 1},
+    {"cyl-10000", 5.0, 10000, 52.0, 1733.3, 1, 1},
 };
 
 #define NCASES (sizeof cases / sizeof cases[0])
@@ -59,10 +63,9 @@ static void bench_usage(FILE *f)
     fprintf(f, "usage: millsim bench [--quick] [--threads N] [--json]\n\n"
                "Particle-steps per second of the DEM core: Emax 5 mm and 10 mm "
                "charges at 0.3\nfilling on 1 thread and all cores, and 300 vs "
-               "10,000 media of 5 mm in cylinders\nat the same filling (cost "
+               "300 to 10,000 media of 5 mm in cylinders\nat the same filling (cost "
                "per particle-step should be flat).\n\n"
-               "  --quick       shorter windows (measure 0.05 s, smaller "
-               "budget)\n"
+               "  --quick       shorter windows, largest charge 3,000 media\n"
                "  --threads N   thread count of the all-cores rows (default: "
                "online cores)\n"
                "  --json        machine-readable output on stdout\n");
@@ -72,11 +75,11 @@ static void bench_usage(FILE *f)
 static int case_spec(const struct bench_case *c, int quick, struct ms_spec *out,
                      struct codec_error *err)
 {
-    double measure = quick ? 0.05 : 0.1;
+    double settle = quick ? 0.02 : 0.05, measure = quick ? 0.03 : 0.1;
     json_t *o =
         json_pack("{s:s, s:f, s:f, s:{s:f, s:f, s:f}}", "mill", "emax",
                   "speed_rpm", 800.0, "media_diameter_mm", c->media_mm, "time",
-                  "settle_s", 0.02, "warmup_s", 0.02, "measure_s", measure);
+                  "settle_s", settle, "warmup_s", settle, "measure_s", measure);
     int rc = -1;
 
     if (o == NULL) {
@@ -92,27 +95,14 @@ static int case_spec(const struct bench_case *c, int quick, struct ms_spec *out,
         json_object_set_new(o, "chamber",
                             json_pack("{s:s, s:f, s:f}", "shape", "cylinder",
                                       "diameter_mm", c->cylinder_mm,
-                                      "length_mm", c->cylinder_mm));
+                                      "length_mm", c->length_mm));
     rc = codec_spec_from_json(o, out, err);
     json_decref(o);
     return rc;
 }
 
-/* Scale the three windows down together so the case fits the budget. */
-static void cap_budget(struct ms_spec *s, double budget)
-{
-    double ps = ms_spec_particle_steps(s);
-
-    if (!(ps > budget))
-        return;
-    double f = budget / ps;
-    s->time.settle_s *= f;
-    s->time.warmup_s *= f;
-    s->time.measure_s *= f;
-}
-
 static void run_case(const struct bench_case *c, int quick, int threads,
-                     double budget, struct bench_row *row)
+                     struct bench_row *row)
 {
     struct ms_spec spec;
     struct ms_result res;
@@ -127,7 +117,6 @@ static void run_case(const struct bench_case *c, int quick, int threads,
                  cerr.field[0] ? ": " : "", cerr.message);
         return;
     }
-    cap_budget(&spec, budget);
     if (ms_spec_resolve(&spec, msg, sizeof msg) != MS_OK) {
         snprintf(row->error, sizeof row->error, "%s", msg);
         return;
@@ -155,13 +144,11 @@ static json_t *num_or_null(double d)
     return isfinite(d) ? json_real(d) : json_null();
 }
 
-static int print_json(const struct bench_row *rows, size_t n, int cores,
-                      double budget)
+static int print_json(const struct bench_row *rows, size_t n, int cores)
 {
     json_t *arr = json_array();
-    json_t *o =
-        json_pack("{s:s, s:i, s:f, s:o}", "version", MS_VERSION, "cores", cores,
-                  "budget_particle_steps", budget, "cases", arr);
+    json_t *o = json_pack("{s:s, s:i, s:o}", "version", MS_VERSION, "cores",
+                          cores, "cases", arr);
     int rc = -1;
 
     if (o == NULL)
@@ -187,12 +174,10 @@ out:
     return rc;
 }
 
-static void print_table(const struct bench_row *rows, size_t n, int cores,
-                        double budget)
+static void print_table(const struct bench_row *rows, size_t n, int cores)
 {
-    printf("millsim %s bench: %d core%s, budget %.3g particle-steps per "
-           "case\n\n",
-           MS_VERSION, cores, cores == 1 ? "" : "s", budget);
+    printf("millsim %s bench: %d core%s\n\n", MS_VERSION, cores,
+           cores == 1 ? "" : "s");
     printf("%-10s %7s %7s %10s %9s %16s %10s\n", "case", "media", "threads",
            "steps", "wall s", "particle-steps/s", "ns/p-step");
     for (size_t i = 0; i < n; i++) {
@@ -219,12 +204,12 @@ static void print_table(const struct bench_row *rows, size_t n, int cores,
             strcmp(rows[i].name, "cyl-300") == 0)
             small = &rows[i];
         if (rows[i].ok && rows[i].threads == 1 &&
-            strcmp(rows[i].name, "cyl-10000") == 0)
-            big = &rows[i];
+            strncmp(rows[i].name, "cyl-", 4) == 0 && rows[i].media > 300)
+            big = &rows[i]; /* the largest single-thread charge */
     }
     if (small != NULL && big != NULL)
-        printf("\ncost per particle-step, 10000 vs 300 media: %.2fx",
-               big->ns_per / small->ns_per);
+        printf("\ncost per particle-step, %d vs %d media: %.2fx", big->media,
+               small->media, big->ns_per / small->ns_per);
     printf("\n");
 }
 
@@ -268,7 +253,6 @@ int cli_cmd_bench(int argc, char **argv)
         }
     }
 
-    double budget = quick ? 3e7 : 1.2e8;
     int tty = isatty(STDERR_FILENO);
     for (size_t i = 0; i < NCASES; i++) {
         const struct bench_case *c = &cases[i];
@@ -280,16 +264,16 @@ int cli_cmd_bench(int argc, char **argv)
                     threads, threads == 1 ? " " : "s");
             fflush(stderr);
         }
-        run_case(c, quick, threads, budget, &rows[n++]);
+        run_case(c, quick, threads, &rows[n++]);
     }
     if (tty)
         fprintf(stderr, "\r%50s\r", "");
 
     if (want_json) {
-        if (print_json(rows, n, cores, budget) != 0)
+        if (print_json(rows, n, cores) != 0)
             return cli_fail("cannot write the result");
     } else {
-        print_table(rows, n, cores, budget);
+        print_table(rows, n, cores);
     }
     for (size_t i = 0; i < n; i++)
         if (!rows[i].ok)
