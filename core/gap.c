@@ -294,6 +294,8 @@ out:
 struct axis {
     int n;
     double x[AXIS_MAX], lp[AXIS_MAX], lcf[AXIS_MAX];
+    double sp[AXIS_MAX], scf[AXIS_MAX]; /* relative standard errors */
+    double lev[2]; /* smoothing leverage p / conditions (power, CF), or 1 */
 };
 
 struct cond {
@@ -302,21 +304,26 @@ struct cond {
     double p_se_rel, cf_se_rel; /* with the floor */
     double base_mu, base_e;     /* the baseline's friction, restitution */
     struct axis fric, rest;
-    double leverage_fric, leverage_rest; /* smoothing: p / conditions */
 };
 
-static void axis_add(struct axis *a, double x, double p, double cf)
+static void axis_add(struct axis *a, double x, double p, double cf, double sp,
+                     double scf)
 {
     int i = a->n++;
     while (i > 0 && a->x[i - 1] > x) {
         a->x[i] = a->x[i - 1];
         a->lp[i] = a->lp[i - 1];
         a->lcf[i] = a->lcf[i - 1];
+        a->sp[i] = a->sp[i - 1];
+        a->scf[i] = a->scf[i - 1];
         i--;
     }
     a->x[i] = x;
     a->lp[i] = log(p);
     a->lcf[i] = log(cf);
+    a->sp[i] = sp;
+    a->scf[i] = scf;
+    a->lev[0] = a->lev[1] = 1.0;
 }
 
 /* Piecewise-linear interpolation, linear extrapolation at the ends. */
@@ -959,6 +966,15 @@ static ms_err load_conds(const struct gap_plan *plan,
                      r, x->power_drive_w, x->collision_frequency_hz);
             return MS_EINVAL;
         }
+        double sp = fmax(
+            o->sim_rel_floor,
+            (isfinite(x->stderr_.power_drive) ? x->stderr_.power_drive : 0.0) /
+                x->power_drive_w);
+        double scf =
+            fmax(o->sim_rel_floor, (isfinite(x->stderr_.collision_frequency_hz)
+                                        ? x->stderr_.collision_frequency_hz
+                                        : 0.0) /
+                                       x->collision_frequency_hz);
         if (run->kind == GAP_RUN_BASE) {
             c->n_rpm = run->spec.speed_rpm;
             c->d_mm = run->spec.media_diameter_mm;
@@ -981,15 +997,15 @@ static ms_err load_conds(const struct gap_plan *plan,
             c->base_e = run->spec.contact.restitution;
             c->base.cf_se = c->cf_se_rel * c->base.cf;
             axis_add(&c->fric, run->spec.contact.static_friction,
-                     x->power_drive_w, x->collision_frequency_hz);
+                     x->power_drive_w, x->collision_frequency_hz, sp, scf);
             axis_add(&c->rest, run->spec.contact.restitution, x->power_drive_w,
-                     x->collision_frequency_hz);
+                     x->collision_frequency_hz, sp, scf);
         } else if (run->kind == GAP_RUN_FRICTION) {
             axis_add(&c->fric, run->value, x->power_drive_w,
-                     x->collision_frequency_hz);
+                     x->collision_frequency_hz, sp, scf);
         } else if (run->kind == GAP_RUN_RESTITUTION) {
             axis_add(&c->rest, run->value, x->power_drive_w,
-                     x->collision_frequency_hz);
+                     x->collision_frequency_hz, sp, scf);
         }
     }
     return MS_OK;
@@ -1086,6 +1102,22 @@ static size_t smooth_axis(struct cond *conds, size_t nc, int which)
             }
             if (wls(nc, k, x, y, w, beta, cov) != 0)
                 return 0;
+            /* Only a signature the trend describes within the runs' own
+             * errors is smoothed (reduced chi^2 <= 2); a structured one
+             * (friction's, which changes sign with filling and media)
+             * keeps its raw values. */
+            double chi = 0.0;
+            for (size_t c = 0; c < nc; c++) {
+                struct axis *a = which ? &conds[c].rest : &conds[c].fric;
+                const double *se = q ? a->scf : a->sp;
+                double f = 0.0;
+                for (size_t i = 0; i < k; i++)
+                    f += x[c * k + i] * beta[i];
+                chi += (y[c] - f) * (y[c] - f) /
+                       (se[j] * se[j] + se[base] * se[base]);
+            }
+            if (chi > 2.0 * (double)(nc - k))
+                continue;
             for (size_t c = 0; c < nc; c++) {
                 struct axis *a = which ? &conds[c].rest : &conds[c].fric;
                 double *ly = q ? a->lcf : a->lp;
@@ -1093,6 +1125,7 @@ static size_t smooth_axis(struct cond *conds, size_t nc, int which)
                 for (size_t i = 0; i < k; i++)
                     f += x[c * k + i] * beta[i];
                 ly[j] = ly[base] + f;
+                a->lev[q] = (double)k / (double)nc;
             }
         }
     }
@@ -1149,8 +1182,10 @@ static double effect_lambda(const struct ctx *c, const struct cond *conds,
             meas_resid(&c0, i, &neutral, c->z, &r);
             double se = m->observable == GAP_OBS_COLLISION_FREQ ? cd->cf_se_rel
                                                                 : cd->p_se_rel;
-            double lev = e == GAP_EFFECT_FRICTION ? cd->leverage_fric
-                                                  : cd->leverage_rest;
+            const struct axis *ax =
+                e == GAP_EFFECT_FRICTION ? &cd->fric : &cd->rest;
+            double lev =
+                ax->lev[m->observable == GAP_OBS_COLLISION_FREQ ? 1 : 0];
             noise += lev * 2.0 * se * se / (r.sigma_log * r.sigma_log);
         }
     }
@@ -1203,13 +1238,12 @@ ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
     if (err != MS_OK)
         goto out;
     err = MS_ENOMEM;
-    {
-        size_t nc = plan->n_conditions;
-        size_t kf = smooth_axis(conds, nc, 0), kr = smooth_axis(conds, nc, 1);
-        for (size_t i = 0; i < nc; i++) {
-            conds[i].leverage_fric = kf ? (double)kf / (double)nc : 1.0;
-            conds[i].leverage_rest = kr ? (double)kr / (double)nc : 1.0;
-        }
+    smooth_axis(conds, plan->n_conditions, 0);
+    smooth_axis(conds, plan->n_conditions, 1);
+    for (size_t i = 0; i < plan->n_conditions; i++) {
+        const struct cond *cd = &conds[i];
+        rep.smoothed[0] |= cd->fric.lev[0] < 1.0 || cd->fric.lev[1] < 1.0;
+        rep.smoothed[1] |= cd->rest.lev[0] < 1.0 || cd->rest.lev[1] < 1.0;
     }
 
     struct ctx c = {set, conds, plan->meas_condition, pred, z};

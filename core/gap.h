@@ -254,6 +254,9 @@ struct gap_report {
     int n_candidates;
     struct gap_candidate cand[GAP_EFFECT_COUNT];
     int cause; /* enum gap_effect, or -1 for none */
+    /* 1 when the friction [0] / restitution [1] re-run signatures were
+     * smoothed across conditions (gap.c, smooth_axis). */
+    int smoothed[2];
     /* holdout */
     int holdout_given; /* 1: flags of the set; 0: leave-one-group-out */
     int n_folds;
@@ -283,9 +286,14 @@ struct gap_vlab_noise {
     double power_rel, power_abs_w; /* power_w, power_heat_w */
     double cf_rel;                 /* collision_frequency_hz */
     double temperature_c;          /* one reading */
+    /* Cap on the reality's own DEM standard error (relative) that the
+     * stated sigmas include: batch means of short windows overstate the
+     * seed-to-seed scatter several times (docs/gap.md). */
+    double dem_rel_max;
 };
 
-/* power 2 % + 0.2 W, collision frequency 2 %, temperature 0.05 K. */
+/* power 2 % + 0.2 W, collision frequency 2 %, temperature 0.05 K, DEM
+ * error capped at 3 %. */
 void gap_vlab_noise_defaults(struct gap_vlab_noise *noise);
 
 /*

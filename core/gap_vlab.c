@@ -27,6 +27,9 @@ void gap_vlab_noise_defaults(struct gap_vlab_noise *nz)
     nz->power_abs_w = 0.2;
     nz->cf_rel = 0.02;
     nz->temperature_c = 0.05;
+    /* Seed-to-seed scatter of the Emax DEM measured over 0.2-1 s windows:
+     * power 0.3-2 %, collision frequency 1.5-4 % (docs/gap.md). */
+    nz->dem_rel_max = 0.03;
 }
 
 /* The default grid: 12 Emax conditions, each speed three times, each
@@ -195,6 +198,8 @@ ms_err gap_vlab_fill(struct gap_set *set, enum gap_effect effect,
         d.cf_se = isfinite(x->stderr_.collision_frequency_hz)
                       ? x->stderr_.collision_frequency_hz
                       : 0.0;
+        d.p_drive_se = fmin(d.p_drive_se, nz->dem_rel_max * d.p_drive);
+        d.cf_se = fmin(d.cf_se, nz->dem_rel_max * d.cf);
         gap_predict(m, &d, &s, &v, series, &share);
         switch (m->observable) {
         case GAP_OBS_POWER:

@@ -1,0 +1,387 @@
+/*
+ * test_gap_dem.c — the gap diagnosis against the real DEM (ms_run).
+ *
+ * Every case is a virtual-lab set (12 Emax conditions, one hidden effect,
+ * instrument noise) diagnosed without its truth. The DEM runs of all cases
+ * (the realities and the diagnosis plans) are shared through one cache
+ * file, filled once by the CTest fixture:
+ *
+ *     test_gap_dem fill CACHE [reduced]    run whatever the cache lacks
+ *     test_gap_dem check CACHE CASE        diagnose one case from the cache
+ *
+ * `check` never runs the DEM: a missing entry is a test failure, so the
+ * fixture's cost is paid once. `reduced` (sanitizer builds) plans only the
+ * cases marked so.
+ *
+ * Cache lines: "<spec key> <P_drive> <se> <CF> <se>"; the key prints every
+ * field of the resolved spec with %.17g, so equal specs share one entry.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "check.h"
+#include "gap.h"
+
+/* Short windows: 0.02 s settling, 0.1 s warm-up, 0.4 s measured. */
+static const struct ms_time dem_time = {0.02, 0.1, 0.4, 0.2};
+
+struct tcase {
+    const char *name;
+    enum gap_effect effect;
+    double params[GAP_PARAM_MAX];
+    int nominal;      /* 1: use the effect's nominal parameters */
+    unsigned obs;     /* 0: the effect's default observables */
+    int expect_cause; /* -1: none; -2: not a wrong effect (none/null) */
+    enum gap_location expect_loc;
+    int reduced; /* also in the sanitizer run */
+};
+
+static const struct tcase cases[] = {
+    {"drive_losses",
+     GAP_EFFECT_DRIVE_LOSSES,
+     {0, 0},
+     1,
+     0,
+     GAP_EFFECT_DRIVE_LOSSES,
+     GAP_LOC_OUTSIDE,
+     1},
+    {"calorimetry_heat_loss",
+     GAP_EFFECT_HEAT_LOSS,
+     {0, 0},
+     1,
+     0,
+     GAP_EFFECT_HEAT_LOSS,
+     GAP_LOC_MEASUREMENT,
+     0},
+    {"coolant_pump_heat",
+     GAP_EFFECT_PUMP_HEAT,
+     {0, 0},
+     1,
+     0,
+     GAP_EFFECT_PUMP_HEAT,
+     GAP_LOC_MEASUREMENT,
+     0},
+    {"friction_mismatch",
+     GAP_EFFECT_FRICTION,
+     {0, 0},
+     1,
+     0,
+     GAP_EFFECT_FRICTION,
+     GAP_LOC_INSIDE,
+     0},
+    {"powder_damping",
+     GAP_EFFECT_DAMPING,
+     {0, 0},
+     1,
+     0,
+     GAP_EFFECT_DAMPING,
+     GAP_LOC_INSIDE,
+     0},
+    {"powder_damping_power_only",
+     GAP_EFFECT_DAMPING,
+     {0, 0},
+     1,
+     1u << GAP_OBS_POWER,
+     -2,
+     GAP_LOC_NONE,
+     0},
+    {"noise_only",
+     GAP_EFFECT_SCALE_FACTOR,
+     {1.0, 0},
+     0,
+     0,
+     -1,
+     GAP_LOC_NONE,
+     1},
+};
+
+#define NCASES    (sizeof cases / sizeof cases[0])
+#define VLAB_SEED 11
+
+/* ------------------------------------------------------------ cache */
+
+struct entry {
+    char *key;
+    struct ms_result r;
+};
+
+struct cache {
+    struct entry *e;
+    size_t n, cap;
+};
+
+static void spec_key(const struct ms_spec *s, char *buf, size_t len)
+{
+    snprintf(buf, len,
+             "%s|%.17g|%.17g|%.17g|%d|%.17g|%.17g|%d|%.17g|%.17g|%.17g|%.17g|"
+             "%.17g|%.17g|%.17g|%.17g|%.17g|%.17g|%.17g|%.17g|%.17g|%.17g|"
+             "%.17g|%.17g|%.17g|%.17g|%.17g|%llu",
+             s->mill, s->speed_rpm, s->media_diameter_mm, s->filling_ratio,
+             s->media_count, s->speed_ratio, s->sun_radius_mm,
+             (int)s->chamber.shape, s->chamber.volume_ml,
+             s->chamber.diameter_mm, s->chamber.length_mm, s->chamber.width_mm,
+             s->chamber.depth_mm, s->chamber.mass_kg, s->gravity_m_s2[0],
+             s->gravity_m_s2[1], s->gravity_m_s2[2], s->material.density_kg_m3,
+             s->material.shear_modulus_pa, s->material.poisson_ratio,
+             s->contact.restitution, s->contact.static_friction,
+             s->contact.rolling_friction, s->time.settle_s, s->time.warmup_s,
+             s->time.measure_s, s->time.timestep_fraction,
+             (unsigned long long)s->seed);
+}
+
+static struct entry *cache_find(struct cache *c, const char *key)
+{
+    for (size_t i = 0; i < c->n; i++)
+        if (strcmp(c->e[i].key, key) == 0)
+            return &c->e[i];
+    return NULL;
+}
+
+static struct entry *cache_add(struct cache *c, const char *key)
+{
+    if (c->n == c->cap) {
+        size_t cap = c->cap ? 2 * c->cap : 64;
+        struct entry *e = realloc(c->e, cap * sizeof *e);
+        if (e == NULL)
+            return NULL;
+        c->e = e;
+        c->cap = cap;
+    }
+    struct entry *e = &c->e[c->n++];
+    memset(e, 0, sizeof *e);
+    e->key = strdup(key);
+    return e;
+}
+
+static void cache_load(struct cache *c, const char *path)
+{
+    FILE *f = fopen(path, "r");
+    char line[2048], key[1024];
+
+    if (f == NULL)
+        return;
+    while (fgets(line, sizeof line, f)) {
+        struct ms_result r;
+        memset(&r, 0, sizeof r);
+        if (sscanf(line, "%1023s %lg %lg %lg %lg", key, &r.power_drive_w,
+                   &r.stderr_.power_drive, &r.collision_frequency_hz,
+                   &r.stderr_.collision_frequency_hz) != 5)
+            continue;
+        struct entry *e = cache_find(c, key);
+        if (e == NULL)
+            e = cache_add(c, key);
+        if (e)
+            e->r = r;
+    }
+    fclose(f);
+}
+
+static void cache_free(struct cache *c)
+{
+    for (size_t i = 0; i < c->n; i++)
+        free(c->e[i].key);
+    free(c->e);
+}
+
+/* -------------------------------------------------------- the cases */
+
+static void case_params(const struct tcase *t, double *p)
+{
+    if (t->nominal)
+        gap_effect_nominal(t->effect, p);
+    else
+        memcpy(p, t->params, sizeof t->params);
+}
+
+/* Runs of one case: its reality (vlab plan) and its diagnosis plan. */
+static int case_plans(const struct tcase *t, struct gap_set *design,
+                      struct gap_plan *truth, struct gap_plan *diag,
+                      struct gap_opts *o)
+{
+    char msg[256];
+    double p[GAP_PARAM_MAX];
+    unsigned obs = t->obs ? t->obs : gap_vlab_default_observables(t->effect);
+
+    case_params(t, p);
+    gap_opts_defaults(o);
+    if (gap_vlab_design(design, obs, &dem_time, msg, sizeof msg) != MS_OK ||
+        gap_vlab_plan(design, t->effect, p, VLAB_SEED, truth, msg,
+                      sizeof msg) != MS_OK ||
+        gap_plan_make(design, o, diag, msg, sizeof msg) != MS_OK) {
+        fprintf(stderr, "%s: %s\n", t->name, msg);
+        return -1;
+    }
+    return 0;
+}
+
+static int fill(const char *path, int reduced)
+{
+    struct cache c = {NULL, 0, 0};
+    FILE *out;
+    char key[1024], msg[256];
+    size_t ran = 0;
+
+    cache_load(&c, path);
+    out = fopen(path, "a");
+    if (out == NULL) {
+        perror(path);
+        return 1;
+    }
+    for (size_t k = 0; k < NCASES; k++) {
+        struct gap_set design;
+        struct gap_plan plans[2];
+        struct gap_opts o;
+        if (reduced && !cases[k].reduced)
+            continue;
+        if (case_plans(&cases[k], &design, &plans[0], &plans[1], &o) != 0)
+            return 1;
+        for (int p = 0; p < 2; p++)
+            for (size_t r = 0; r < plans[p].n_runs; r++) {
+                const struct ms_spec *s = &plans[p].runs[r].spec;
+                struct ms_run_opts ro = {1, NULL, NULL, 0.0};
+                struct ms_result res;
+                spec_key(s, key, sizeof key);
+                if (cache_find(&c, key))
+                    continue;
+                if (ms_run(s, &ro, &res, msg, sizeof msg) != MS_OK) {
+                    fprintf(stderr, "ms_run: %s\n", msg);
+                    return 1;
+                }
+                struct entry *e = cache_add(&c, key);
+                if (e)
+                    e->r = res;
+                fprintf(out, "%s %.17g %.17g %.17g %.17g\n", key,
+                        res.power_drive_w, res.stderr_.power_drive,
+                        res.collision_frequency_hz,
+                        res.stderr_.collision_frequency_hz);
+                fflush(out);
+                ran++;
+            }
+        gap_plan_cleanup(&plans[0]);
+        gap_plan_cleanup(&plans[1]);
+        gap_set_cleanup(&design);
+    }
+    fclose(out);
+    fprintf(stderr, "%zu DEM runs, %zu in the cache\n", ran, c.n);
+    cache_free(&c);
+    return 0;
+}
+
+static int lookup(struct cache *c, const struct gap_plan *p,
+                  struct ms_result *res)
+{
+    char key[1024];
+    for (size_t r = 0; r < p->n_runs; r++) {
+        spec_key(&p->runs[r].spec, key, sizeof key);
+        struct entry *e = cache_find(c, key);
+        if (e == NULL) {
+            fprintf(stderr, "not in the cache (run the fixture): %s\n", key);
+            return -1;
+        }
+        res[r] = e->r;
+    }
+    return 0;
+}
+
+static int check(const char *path, const char *name)
+{
+    const struct tcase *t = NULL;
+    struct cache c = {NULL, 0, 0};
+    struct gap_set set;
+    struct gap_plan truth, diag;
+    struct gap_opts o;
+    struct gap_vlab_noise nz;
+    struct gap_report rep;
+    double p[GAP_PARAM_MAX];
+    char msg[256];
+
+    for (size_t k = 0; k < NCASES; k++)
+        if (strcmp(cases[k].name, name) == 0)
+            t = &cases[k];
+    if (t == NULL) {
+        fprintf(stderr, "unknown case %s\n", name);
+        return 1;
+    }
+    cache_load(&c, path);
+    if (case_plans(t, &set, &truth, &diag, &o) != 0)
+        return 1;
+    struct ms_result *rt = calloc(truth.n_runs, sizeof *rt);
+    struct ms_result *rd = calloc(diag.n_runs, sizeof *rd);
+    CHECK(lookup(&c, &truth, rt) == 0);
+    CHECK(lookup(&c, &diag, rd) == 0);
+    if (check_failures)
+        return check_report();
+    case_params(t, p);
+    gap_vlab_noise_defaults(&nz);
+    CHECK(gap_vlab_fill(&set, t->effect, p, &truth, rt, &nz, VLAB_SEED, msg,
+                        sizeof msg) == MS_OK);
+    /* From here on the truth is out of reach: only the set's numbers. */
+    CHECK(gap_set_validate(&set, msg, sizeof msg) == MS_OK);
+    CHECK(gap_diagnose(&set, &o, &diag, rd, &rep, msg, sizeof msg) == MS_OK);
+    if (check_failures) {
+        fprintf(stderr, "%s\n", msg);
+        return check_report();
+    }
+    fprintf(stderr,
+            "%s: %zu measurements, %zu conditions, %zu diagnosis runs\n"
+            "  rms %.3f bias %.3f chi2 %.1f/%d significant %d\n"
+            "  cause %s, location %s, held-out %.4f -> %.4f, shrink %.2f\n"
+            "  smoothed signatures: friction %d, restitution %d\n  %s\n",
+            name, set.n, diag.n_conditions, diag.n_runs, rep.rms_log,
+            rep.bias_log, rep.chi2, rep.dof, rep.significant,
+            rep.cause >= 0 ? gap_effect_name((enum gap_effect)rep.cause)
+                           : "none",
+            gap_location_name(rep.location), rep.rms_before, rep.rms_after,
+            rep.shrink, rep.smoothed[0], rep.smoothed[1], rep.summary);
+    for (int i = 0; i < rep.n_candidates; i++) {
+        const struct gap_candidate *cd = &rep.cand[i];
+        fprintf(stderr,
+                "    %-22s (%.4g, %.4g) train %.4f hold %.4f chi2h %.1f "
+                "score %.4f lambda %.1f %s\n",
+                gap_effect_name(cd->effect), cd->params[0], cd->params[1],
+                cd->train_rms_log, cd->holdout_rms_log, cd->holdout_chi2,
+                cd->score, cd->lambda,
+                cd->identifiable ? "identifiable" : "NOT identifiable");
+    }
+    if (t->expect_cause == -1) {
+        CHECK(!rep.significant);
+        CHECK(rep.cause == -1);
+        CHECK(rep.location == GAP_LOC_NONE);
+    } else if (t->expect_cause == -2) {
+        CHECK(rep.cause == -1 || rep.cause == GAP_EFFECT_SCALE_FACTOR);
+        for (int i = 0; i < rep.n_candidates; i++)
+            if (rep.cand[i].effect == t->effect)
+                CHECK(!rep.cand[i].identifiable);
+    } else {
+        CHECK(rep.significant);
+        CHECK(rep.cause == t->expect_cause);
+        CHECK(rep.location == t->expect_loc);
+        CHECK(rep.shrink >= 0.70);
+    }
+    gap_report_cleanup(&rep);
+    gap_plan_cleanup(&truth);
+    gap_plan_cleanup(&diag);
+    gap_set_cleanup(&set);
+    free(rt);
+    free(rd);
+    cache_free(&c);
+    return check_report();
+}
+
+int main(int argc, char **argv)
+{
+    if (argc >= 3 && strcmp(argv[1], "fill") == 0)
+        return fill(argv[2], argc >= 4 && strcmp(argv[3], "reduced") == 0);
+    if (argc == 4 && strcmp(argv[1], "check") == 0)
+        return check(argv[2], argv[3]);
+    if (argc == 2 && strcmp(argv[1], "list") == 0) {
+        for (size_t k = 0; k < NCASES; k++)
+            printf("%s %d\n", cases[k].name, cases[k].reduced);
+        return 0;
+    }
+    fprintf(stderr, "usage: test_gap_dem fill CACHE [reduced] | check CACHE "
+                    "CASE | list\n");
+    return 2;
+}
