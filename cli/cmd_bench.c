@@ -62,8 +62,8 @@ static void bench_usage(FILE *f)
 {
     fprintf(f, "usage: millsim bench [--quick] [--threads N] [--json]\n\n"
                "Particle-steps per second of the DEM core: Emax 5 mm and 10 mm "
-               "charges at 0.3\nfilling on 1 thread and all cores, and 300 vs "
-               "300 to 10,000 media of 5 mm in cylinders\nat the same filling (cost "
+               "charges at 0.3\nfilling on 1 thread and all cores, and 300 to "
+               "10,000 media of 5 mm in cylinders\nat the same filling (cost "
                "per particle-step should be flat).\n\n"
                "  --quick       shorter windows, largest charge 3,000 media\n"
                "  --threads N   thread count of the all-cores rows (default: "
