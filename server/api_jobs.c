@@ -28,10 +28,15 @@ static void api_jobs_reply(struct http_req *req, struct store_conn *c,
                            int64_t id, unsigned status)
 {
     struct store_job job;
-    enum store_err e = store_job_get(c, id, 1, &job);
+    enum store_err e;
     size_t len = 0;
-    char *text;
+    char *text = jobs_cache_get(id, &len);
 
+    if (text != NULL) {
+        http_reply_buf(req, status, "application/json", text, len);
+        return;
+    }
+    e = store_job_get(c, id, 1, &job);
     if (e == STORE_ENOTFOUND) {
         http_reply_problem(req, MHD_HTTP_NOT_FOUND, "not-found", "id", NULL,
                            "no job %lld", (long long)id);
@@ -44,6 +49,7 @@ static void api_jobs_reply(struct http_req *req, struct store_conn *c,
         return;
     }
     text = jobs_render(&job, &len);
+    jobs_cache_put(&job, text, len);
     store_job_cleanup(&job);
     http_reply_buf(req, status, "application/json", text, len);
 }

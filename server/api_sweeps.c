@@ -19,6 +19,7 @@
 #include "config.h"
 #include "http.h"
 #include "jobs.h"
+#include "jsonout.h"
 #include "router.h"
 #include "store.h"
 #include "util.h"
@@ -236,7 +237,7 @@ static void sweeps_create(struct http_req *req)
     for (size_t i = 0; i < total; i++)
         mp[i] = mill;
     json_object_set_new(grid, "mill", json_string(mill));
-    grid_text = json_dumps(grid, JSON_COMPACT | JSON_REAL_PRECISION(17));
+    grid_text = jsonout_dump(grid, NULL);
     if (grid_text == NULL)
         goto oom;
     c = store_acquire(app->store);

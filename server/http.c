@@ -35,6 +35,7 @@
 
 #include "app.h"
 #include "config.h"
+#include "jsonout.h"
 #include "log.h"
 #include "metrics.h"
 #include "router.h"
@@ -296,11 +297,11 @@ void http_reply_static(struct http_req *req, unsigned status,
 
 void http_reply_json(struct http_req *req, unsigned status, json_t *body)
 {
-    char *text = body ? json_dumps(body, JSON_COMPACT) : NULL;
+    size_t len = 0;
+    char *text = jsonout_dump(body, &len);
 
     json_decref(body);
-    http_reply_buf(req, status, "application/json", text,
-                   text ? strlen(text) : 0);
+    http_reply_buf(req, status, "application/json", text, len);
 }
 
 static const char *http_problem_title(const char *slug)

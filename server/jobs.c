@@ -8,6 +8,7 @@
  */
 #include "jobs.h"
 
+#include <pthread.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,8 +17,79 @@
 #include "app.h"
 #include "codec.h"
 #include "config.h"
+#include "jsonout.h"
 #include "util.h"
 #include "workers.h"
+
+#define JOBS_CACHE_SLOTS 1024 /* direct-mapped by id; ~4 KiB per job */
+
+struct jobs_cache_slot {
+    pthread_mutex_t mu;
+    int64_t id;
+    char *text;
+    size_t len;
+};
+
+static struct jobs_cache_slot jobs_cache[JOBS_CACHE_SLOTS];
+static pthread_once_t jobs_cache_once = PTHREAD_ONCE_INIT;
+
+static void jobs_cache_init(void)
+{
+    for (size_t i = 0; i < JOBS_CACHE_SLOTS; i++)
+        pthread_mutex_init(&jobs_cache[i].mu, NULL);
+}
+
+char *jobs_cache_get(int64_t id, size_t *out_len)
+{
+    struct jobs_cache_slot *s;
+    char *copy = NULL;
+
+    pthread_once(&jobs_cache_once, jobs_cache_init);
+    s = &jobs_cache[(uint64_t)id % JOBS_CACHE_SLOTS];
+    pthread_mutex_lock(&s->mu);
+    if (s->id == id && s->text != NULL) {
+        copy = malloc(s->len + 1);
+        if (copy != NULL) {
+            memcpy(copy, s->text, s->len + 1);
+            *out_len = s->len;
+        }
+    }
+    pthread_mutex_unlock(&s->mu);
+    return copy;
+}
+
+void jobs_cache_put(const struct store_job *job, const char *text, size_t len)
+{
+    struct jobs_cache_slot *s;
+    char *copy;
+
+    if (job->state != STORE_DONE || text == NULL)
+        return;
+    pthread_once(&jobs_cache_once, jobs_cache_init);
+    copy = malloc(len + 1);
+    if (copy == NULL)
+        return;
+    memcpy(copy, text, len + 1);
+    s = &jobs_cache[(uint64_t)job->id % JOBS_CACHE_SLOTS];
+    pthread_mutex_lock(&s->mu);
+    free(s->text);
+    s->id = job->id;
+    s->text = copy;
+    s->len = len;
+    pthread_mutex_unlock(&s->mu);
+}
+
+void jobs_cache_clear(void)
+{
+    pthread_once(&jobs_cache_once, jobs_cache_init);
+    for (size_t i = 0; i < JOBS_CACHE_SLOTS; i++) {
+        pthread_mutex_lock(&jobs_cache[i].mu);
+        free(jobs_cache[i].text);
+        jobs_cache[i].text = NULL;
+        jobs_cache[i].id = 0;
+        pthread_mutex_unlock(&jobs_cache[i].mu);
+    }
+}
 
 int jobs_spec_encode(const struct ms_spec *spec, char **out_json,
                      char out_hash[65])
@@ -34,7 +106,7 @@ int jobs_spec_encode(const struct ms_spec *spec, char **out_json,
     obj = codec_spec_to_json(spec);
     if (obj == NULL)
         goto out;
-    text = json_dumps(obj, JSON_COMPACT | JSON_REAL_PRECISION(17));
+    text = jsonout_dump(obj, NULL);
     if (text == NULL)
         goto out;
     *out_json = text;

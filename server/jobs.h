@@ -70,6 +70,16 @@ int jobs_spec_encode(const struct ms_spec *spec, char **out_json,
  * verbatim (they were written by the daemon as JSON). */
 char *jobs_render(const struct store_job *job, size_t *out_len);
 
+/*
+ * A cache of rendered done jobs (a done job never changes again), so
+ * repeated GETs and duplicate POSTs skip SQLite and rendering. get returns
+ * a malloc'd copy (NULL on a miss); put ignores jobs that are not done.
+ * Thread-safe. jobs_cache_clear frees everything (at exit).
+ */
+char *jobs_cache_get(int64_t id, size_t *out_len);
+void jobs_cache_put(const struct store_job *job, const char *text, size_t len);
+void jobs_cache_clear(void);
+
 /* Append the same object to a string builder. */
 struct util_sb;
 void jobs_render_sb(const struct store_job *job, struct util_sb *sb);

@@ -30,6 +30,7 @@
 #include "app.h"
 #include "config.h"
 #include "http.h"
+#include "jobs.h"
 #include "log.h"
 #include "metrics.h"
 #include "millsim.h"
@@ -230,6 +231,7 @@ int main(int argc, char **argv)
     http_stop(http);
     workers_stop(workers);
     store_close(store);
+    jobs_cache_clear();
     log_msg(LOG_INFO, "shutdown", "clean exit");
     return 0;
 }

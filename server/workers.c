@@ -24,6 +24,7 @@
 
 #include "codec.h"
 #include "config.h"
+#include "jsonout.h"
 #include "log.h"
 #include "metrics.h"
 #include "millsim.h"
@@ -188,8 +189,8 @@ static void workers_run_job(struct worker_slot *s, struct store_job *job)
     }
     rj = codec_result_to_json(res);
     sj = codec_spectrum_to_json(res);
-    rtext = rj ? json_dumps(rj, JSON_COMPACT | JSON_REAL_PRECISION(17)) : NULL;
-    stext = sj ? json_dumps(sj, JSON_COMPACT | JSON_REAL_PRECISION(17)) : NULL;
+    rtext = jsonout_dump(rj, NULL);
+    stext = jsonout_dump(sj, NULL);
     if (rtext == NULL || stext == NULL) {
         WORKERS_RETRY(store_job_fail(s->conn, job->id,
                                      "result could not be encoded (a "
