@@ -40,3 +40,20 @@ endforeach()
 if(TEST gap_dem_powder_damping)
   set_tests_properties(gap_dem_powder_damping PROPERTIES DISABLED TRUE)
 endif()
+
+# Malformed sets through the command: the message names the field. (The
+# exit status is 2; PASS_REGULAR_EXPRESSION checks the text.)
+function(ms_gap_cli_bad name regex)
+  add_test(NAME gap_cli_${name}
+           COMMAND millsim diagnose ${CMAKE_CURRENT_SOURCE_DIR}/data/${name}.json)
+  set_tests_properties(gap_cli_${name} PROPERTIES LABELS "gap;cli"
+                       PASS_REGULAR_EXPRESSION "${regex}")
+endfunction()
+if(TARGET millsim)
+  ms_gap_cli_bad(bad_sigma "measurements\\[0\\]\\.sigma: must be a number > 0")
+  ms_gap_cli_bad(bad_conditions
+                 "measurements\\[0\\]\\.conditions\\.contact\\.restitution")
+  ms_gap_cli_bad(bad_series "measurements\\[0\\]\\.series\\.t_s\\[2\\]: expected")
+  ms_gap_cli_bad(bad_observable
+                 "measurements\\[0\\]\\.observable: expected one of")
+endif()

@@ -1,0 +1,1 @@
+../cli/gap_json.h
