@@ -106,6 +106,13 @@ struct dem {
     int nc[3];
     int *cell_start, *cell_next, *cell_of;
 
+    /* spatial reordering (dem_params.reorder) */
+    int *perm, *inv, *nstart_tmp;
+    double *scratch;
+    struct wslot *ws_tmp;
+    struct pair *pairs_tmp;
+    long cap_tmp;
+
     int threads;
     int *need_t;             /* per-thread "rebuild needed" flags */
     double *fbuf;            /* per-thread force + torque buffers, 6 n each */
@@ -171,6 +178,12 @@ void dem_free(struct dem *d)
     free(d->fbuf);
     free(d->uel_t);
     free(d->need_t);
+    free(d->perm);
+    free(d->inv);
+    free(d->nstart_tmp);
+    free(d->scratch);
+    free(d->ws_tmp);
+    free(d->pairs_tmp);
     free(d->tally);
     free(d);
 }
@@ -235,6 +248,18 @@ struct dem *dem_new(const struct dem_params *p, int n, const double *xyz)
     d->tally = xcalloc((size_t)d->threads, sizeof *d->tally);
     d->uel_t = xcalloc((size_t)d->threads, sizeof(double));
     d->need_t = xcalloc((size_t)d->threads, sizeof(int));
+    if (p->reorder) {
+        d->perm = xcalloc((size_t)n, sizeof(int));
+        d->inv = xcalloc((size_t)n, sizeof(int));
+        d->nstart_tmp = xcalloc((size_t)n + 1, sizeof(int));
+        d->scratch = xcalloc(n3, sizeof(double));
+        d->ws_tmp = xcalloc((size_t)n * NSLOT, sizeof *d->ws_tmp);
+        if (!d->perm || !d->inv || !d->nstart_tmp || !d->scratch ||
+            !d->ws_tmp) {
+            dem_free(d);
+            return NULL;
+        }
+    }
     if (d->threads > 1)
         d->fbuf = xcalloc((size_t)d->threads * 2 * n3, sizeof(double));
     if (!d->x || !d->v || !d->w || !d->f || !d->tq || !d->fo || !d->tqo ||
@@ -429,6 +454,117 @@ static int escaped(const struct dem *d)
     return 0;
 }
 
+/*
+ * Renumber the media in cell order (the chains of the cell grid), so that
+ * neighbours sit close in memory: the force loop then walks the arrays
+ * nearly in order and the cost per particle-step stays flat up to large
+ * charges. Every per-medium array and wall slot is permuted, and the old
+ * neighbour list is renumbered (an entry whose ends swap order moves to the
+ * other row and its spring, defined from i to j, changes sign), so the
+ * history merge that follows sees the new numbering. Deterministic: the
+ * order depends only on the positions.
+ */
+static ms_err reorder(struct dem *d, size_t ncell)
+{
+    const int n = d->n;
+    int k = 0;
+    for (size_t c = 0; c < ncell; c++)
+        for (int i = d->cell_start[c]; i >= 0; i = d->cell_next[i])
+            d->perm[k++] = i; /* new k <- old i */
+    int identity = 1;
+    for (k = 0; k < n; k++) {
+        d->inv[d->perm[k]] = k;
+        if (d->perm[k] != k)
+            identity = 0;
+    }
+    if (identity)
+        return MS_OK;
+    double **arrays[] = {&d->x,  &d->v,   &d->w,  &d->f,  &d->tq,
+                         &d->fo, &d->tqo, &d->ve, &d->we, &d->xj};
+    for (size_t a = 0; a < sizeof arrays / sizeof arrays[0]; a++) {
+        double *src = *arrays[a], *dst = d->scratch;
+        for (k = 0; k < n; k++)
+            memcpy(&dst[3 * k], &src[3 * d->perm[k]], 3 * sizeof(double));
+        *arrays[a] = dst;
+        d->scratch = src;
+    }
+    for (k = 0; k < n; k++)
+        memcpy(&d->ws_tmp[NSLOT * k], &d->ws[NSLOT * d->perm[k]],
+               NSLOT * sizeof *d->ws);
+    struct wslot *tw = d->ws;
+    d->ws = d->ws_tmp;
+    d->ws_tmp = tw;
+    /* Cell chains in the new numbering. */
+    for (size_t c = 0; c < ncell; c++)
+        d->cell_start[c] = -1;
+    for (int i = n - 1; i >= 0; i--) {
+        int c = cell_index(d, &d->xj[3 * i]);
+        d->cell_of[i] = c;
+        d->cell_next[i] = d->cell_start[c];
+        d->cell_start[c] = i;
+    }
+    if (!d->pairs)
+        return MS_OK;
+    /* Renumber the old list: counting sort on the new lower index. */
+    if (d->npairs > d->cap_tmp) {
+        struct pair *np = realloc(d->pairs_tmp, (size_t)d->npairs * sizeof *np);
+        if (!np)
+            return MS_ENOMEM;
+        d->pairs_tmp = np;
+        d->cap_tmp = d->npairs;
+    }
+    int *cnt = d->nstart_tmp;
+    memset(cnt, 0, ((size_t)n + 1) * sizeof *cnt);
+    for (int i = 0; i < n; i++)
+        for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
+            int a = d->inv[i], b = d->inv[d->pairs[e].j];
+            cnt[(a < b ? a : b) + 1]++;
+        }
+    for (int i = 0; i < n; i++)
+        cnt[i + 1] += cnt[i];
+    /* cnt[r] is now the start of row r; fill with a moving cursor kept in
+     * perm (free again: inv holds the mapping). */
+    for (int r = 0; r < n; r++)
+        d->perm[r] = cnt[r];
+    for (int i = 0; i < n; i++)
+        for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
+            struct pair q = d->pairs[e];
+            int a = d->inv[i], b = d->inv[q.j];
+            if (a > b) {
+                int t = a;
+                a = b;
+                b = t;
+                for (int c = 0; c < 3; c++)
+                    q.xi[c] = -q.xi[c];
+            }
+            q.j = b;
+            d->pairs_tmp[d->perm[a]++] = q;
+        }
+    for (int r = 0; r < n; r++) {
+        struct pair *row = &d->pairs_tmp[cnt[r]];
+        long len = cnt[r + 1] - cnt[r];
+        for (long a = 1; a < len; a++) {
+            struct pair t = row[a];
+            long b = a - 1;
+            while (b >= 0 && row[b].j > t.j) {
+                row[b + 1] = row[b];
+                b--;
+            }
+            row[b + 1] = t;
+        }
+    }
+    struct pair *tp = d->pairs;
+    d->pairs = d->pairs_tmp;
+    d->pairs_tmp = tp;
+    long tc = d->cap;
+    d->cap = d->cap_tmp;
+    d->cap_tmp = tc;
+    int *ts = d->nstart;
+    d->nstart = d->nstart_tmp;
+    d->nstart_tmp = ts;
+    return MS_OK;
+}
+
 static ms_err rebuild(struct dem *d)
 {
     const int n = d->n;
@@ -446,6 +582,11 @@ static ms_err rebuild(struct dem *d)
         d->cell_of[i] = c;
         d->cell_next[i] = d->cell_start[c];
         d->cell_start[c] = i;
+    }
+    if (d->p.reorder) {
+        ms_err err = reorder(d, ncell);
+        if (err != MS_OK)
+            return err;
     }
     long np = 0;
     for (int i = 0; i < n; i++) {

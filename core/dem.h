@@ -48,6 +48,10 @@ struct dem_params {
     dem_pose_fn pose; /* NULL: walls at rest at the origin */
     const void *pose_ctx;
     int threads;
+    int reorder; /* renumber media in cell order at each list
+                    rebuild (faster for large charges; indices
+                    then change, so tests of single media keep
+                    it off) */
 };
 
 struct dem;

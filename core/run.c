@@ -121,6 +121,7 @@ ms_err ms_run(const struct ms_spec *spec_in, const struct ms_run_opts *opts,
     p.wall_mass = spec.chamber.mass_kg;
     place_geom(&spec, &p.geom);
     p.walls = 1;
+    p.reorder = 1;
     p.pose = run_pose;
     p.pose_ctx = &pc;
     p.threads = opts && opts->threads > 0 ? opts->threads : 1;
