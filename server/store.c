@@ -56,6 +56,7 @@ enum q_id {
     Q_FAIL,
     Q_CANCELLED,
     Q_REQUEUE,
+    Q_RECOVER_CANCEL,
     Q_RECOVER_RUNNING,
     Q_RECOVER_FAIL,
     Q_IDEM_PURGE,
@@ -141,6 +142,9 @@ static const char *const q_sql[Q_COUNT] = {
                   "progress = 0, attempts = max(attempts - 1, 0), "
                   "row_version = row_version + 1 "
                   "WHERE id = ?1 AND state = 'running'",
+    [Q_RECOVER_CANCEL] = "UPDATE jobs SET state = 'cancelled', "
+                         "finished_at = ?1, row_version = row_version + 1 "
+                         "WHERE state = 'running' AND cancel_requested = 1",
     [Q_RECOVER_RUNNING] = "UPDATE jobs SET state = 'queued', "
                           "started_at = NULL, progress = 0, "
                           "row_version = row_version + 1 "
@@ -1179,6 +1183,17 @@ enum store_err store_recover(struct store_conn *c, long long idem_ttl_s,
 
     if ((err = store_begin(c)) != STORE_OK)
         return err;
+    /* A cancel that was accepted (202) but not carried out before the
+     * crash is carried out now, rather than re-running the job. */
+    if ((s = store_stmt(c, Q_RECOVER_CANCEL)) == NULL) {
+        err = STORE_EIO;
+        goto out;
+    }
+    sqlite3_bind_int64(s, 1, now);
+    err = store_map(c, sqlite3_step(s), "recover_cancel");
+    store_done(s);
+    if (err != STORE_OK)
+        goto out;
     if ((s = store_stmt(c, Q_RECOVER_RUNNING)) == NULL) {
         err = STORE_EIO;
         goto out;

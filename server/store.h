@@ -225,8 +225,9 @@ STORE_MUST_CHECK enum store_err store_job_requeue(struct store_conn *c,
                                                   int64_t id);
 
 /*
- * Start-up recovery, before any worker runs: every running job goes back
- * to queued; a queued job that has been claimed max_attempts times fails
+ * Start-up recovery, before any worker runs: a running job whose cancel
+ * was requested becomes cancelled, every other running job goes back to
+ * queued; a queued job that has been claimed max_attempts times fails
  * ("crashed the daemon N times"); expired idempotency keys are purged.
  */
 STORE_MUST_CHECK enum store_err store_recover(struct store_conn *c,

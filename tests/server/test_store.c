@@ -210,6 +210,21 @@ static void test_recovery(void)
     CHECK(job.state == STORE_FAILED && job.error != NULL &&
           strstr(job.error, "2 times") != NULL);
     store_job_cleanup(&job);
+    /* A cancel accepted while running, then a crash: cancelled, not rerun. */
+    in = sub("r2", 10);
+    CHECK(store_job_submit(c, &in, &a) == STORE_OK);
+    CHECK(store_job_claim(c, &job) == STORE_OK && job.id == a.id);
+    store_job_cleanup(&job);
+    {
+        enum store_state s;
+        CHECK(store_job_cancel(c, a.id, &s) == STORE_OK);
+        CHECK(s == STORE_RUNNING);
+    }
+    CHECK(store_recover(c, 3600, &requeued, &failed) == STORE_OK);
+    CHECK(requeued == 0);
+    CHECK(store_job_get(c, a.id, 0, &job) == STORE_OK);
+    CHECK(job.state == STORE_CANCELLED);
+    store_job_cleanup(&job);
     store_release(st, c);
     store_close(st);
 }
