@@ -482,6 +482,7 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
         }
         return http_send(req);
     }
+    req->metrics_route = req->match.index;
     if (rr == ROUTER_METHOD_NOT_ALLOWED) {
         char detail[160];
         snprintf(detail, sizeof detail,
@@ -493,7 +494,6 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
                          "method", detail);
     }
     route = req->match.route;
-    req->metrics_route = req->match.index;
     if ((route->flags & ROUTE_WRITE) && atomic_load(&app->draining)) {
         metrics_reject(METRICS_REJECT_DRAINING);
         http_reply_header(req, "Retry-After", "5");

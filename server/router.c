@@ -161,6 +161,8 @@ enum router_result router_match(const char *method, const char *path,
         memset(&tmp, 0, sizeof tmp);
         if (!router_path_match(r->pattern, path, &tmp))
             continue;
+        if (!path_found)
+            m->index = i; /* 405 is counted under the path's template */
         path_found = 1;
         /* Allow: the methods of every route with this path. */
         if (strstr(m->allow, r->method) == NULL) {

@@ -37,7 +37,7 @@ struct route_module {
 
 struct route_match {
     const struct route *route; /* NULL when nothing matched */
-    size_t index;              /* flat index, for metrics */
+    size_t index;              /* flat index, for metrics (also for 405) */
     size_t nparams;
     char params[ROUTE_PARAMS_MAX][ROUTE_PARAM_LEN];
     char allow[96]; /* for 405: methods of the matched path */
