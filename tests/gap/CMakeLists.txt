@@ -34,9 +34,9 @@ foreach(c ${MS_GAP_CASES})
                        LABELS "gap;dem" TIMEOUT 120)
 endforeach()
 # Known open (docs/gap.md, "Limits"): with 0.4 s windows the DEM's own
-# collision-frequency scatter (+-13 % at filling 0.1) hides restitution
-# 0.47 -> 0.25 (chi2 25 for 24 dof); it needs ~1 s windows. Shown as
-# "Not Run (Disabled)" rather than hidden.
+# collision-frequency scatter (+-13 % at filling 0.1) leaves restitution
+# 0.47 -> 0.25 named and placed but shrunk only 58 % (< 70 %); it needs
+# ~1 s windows. Shown as "Not Run (Disabled)" rather than hidden.
 if(TEST gap_dem_powder_damping)
   set_tests_properties(gap_dem_powder_damping PROPERTIES DISABLED TRUE)
 endif()
