@@ -286,6 +286,54 @@ def run(f, binary):
     finally:
         d2.stop(signal.SIGKILL)
 
+    # Queue full -> 429; shutting down -> 503 on a kept-alive connection.
+    d3 = msd.Daemon(binary, ["--workers", "1", "--max-queue", "2"],
+                    db=os.path.join(d.tmp, "full.db"), tmp=d.tmp).start()
+    try:
+        longj = msd.emax(time={"settle_s": 0.01, "warmup_s": 0.01,
+                               "measure_s": 60})
+        st, _, j = d3.request("POST", "/v1/jobs", dict(longj, seed=1))
+        d3.wait_job(j["id"], states=("running",), timeout=30)
+        for seed in (2, 3):
+            st, _, _ = d3.request("POST", "/v1/jobs", dict(longj, seed=seed))
+            f.check(st == 202, "fills the queue")
+        st, h, prob = d3.request("POST", "/v1/jobs", dict(longj, seed=4))
+        f.check(st == 429 and h.get("retry-after") and
+                h.get("content-type") == "application/problem+json",
+                "queue full: 429 + Retry-After (%s)" % st)
+        st, _, _ = d3.request("POST", "/v1/jobs", dict(longj, seed=1))
+        f.check(st == 200, "a duplicate still answers when full")
+        conn, conn2 = d3.conn(), d3.conn()
+        for cn in (conn, conn2):  # two kept-alive connections
+            cn.request("GET", "/healthz")
+            cn.getresponse().read()
+        d3.proc.send_signal(signal.SIGTERM)
+        time.sleep(0.3)
+        conn.request("POST", "/v1/jobs", body=json.dumps(msd.emax(seed=5)),
+                     headers={"Content-Type": "application/json"})
+        r = conn.getresponse()
+        body = json.loads(r.read())
+        f.check(r.status == 503 and r.getheader("Retry-After") and
+                body.get("type") == "/problems/shutting-down",
+                "503 while shutting down (%s)" % r.status)
+        conn.close()  # an early answer closes a connection with a body
+        conn2.request("GET", "/healthz")
+        r = conn2.getresponse()
+        r.read()
+        f.check(r.status == 503, "healthz says draining")
+        conn2.close()
+        rc = d3.proc.wait(30)
+        d3.proc = None
+        d3.log.close()
+        f.check(rc == 0, "exit 0 after draining (%s)" % rc)
+        con = sqlite3.connect(d3.db)
+        states = sorted(r[0] for r in con.execute("SELECT state FROM jobs"))
+        con.close()
+        f.check(states == ["queued"] * 3, "all jobs queued after stop: %s" %
+                states)
+    finally:
+        d3.stop(signal.SIGKILL)
+
 
 if __name__ == "__main__":
     msd.main(run, sys.argv)
