@@ -23,34 +23,59 @@
 #define JOBS_LIST_DEFAULT 50
 #define JOBS_LIST_MAX     500
 
-/* Reply with the job id as stored now. */
+/* Does If-None-Match name etag (or "*")? */
+static int api_jobs_not_modified(struct http_req *req, const char *etag)
+{
+    const char *inm = http_req_header(req, MHD_HTTP_HEADER_IF_NONE_MATCH);
+
+    if (inm == NULL)
+        return 0;
+    while (*inm == ' ')
+        inm++;
+    return strcmp(inm, "*") == 0 || strstr(inm, etag) != NULL;
+}
+
+/* Reply with the job id as stored now (ETag, and 304 on a GET whose
+ * If-None-Match names it). */
 static void api_jobs_reply(struct http_req *req, struct store_conn *c,
                            int64_t id, unsigned status)
 {
     struct store_job job;
     enum store_err e;
     size_t len = 0;
-    char *text = jobs_cache_get(id, &len);
+    char etag[JOBS_ETAG_LEN] = "";
+    char *text = jobs_cache_get(id, &len, etag);
 
-    if (text != NULL) {
-        http_reply_buf(req, status, "application/json", text, len);
-        return;
+    if (text == NULL) {
+        e = store_job_get(c, id, 1, &job);
+        if (e == STORE_ENOTFOUND) {
+            http_reply_problem(req, MHD_HTTP_NOT_FOUND, "not-found", "id", NULL,
+                               "no job %lld", (long long)id);
+            return;
+        }
+        if (e != STORE_OK) {
+            http_reply_problem(req, e == STORE_EBUSY ? 503 : 500,
+                               e == STORE_EBUSY ? "busy" : "internal", "", NULL,
+                               "could not read the job (%s)",
+                               store_strerror(e));
+            return;
+        }
+        text = jobs_render(&job, &len);
+        if (text != NULL && jobs_etag(text, len, etag) == 0)
+            jobs_cache_put(&job, text, len, etag);
+        store_job_cleanup(&job);
     }
-    e = store_job_get(c, id, 1, &job);
-    if (e == STORE_ENOTFOUND) {
-        http_reply_problem(req, MHD_HTTP_NOT_FOUND, "not-found", "id", NULL,
-                           "no job %lld", (long long)id);
-        return;
+    if (text != NULL && etag[0] != '\0') {
+        http_reply_header(req, MHD_HTTP_HEADER_ETAG, etag);
+        if (status == MHD_HTTP_OK &&
+            (strcmp(http_req_method(req), "GET") == 0 ||
+             strcmp(http_req_method(req), "HEAD") == 0) &&
+            api_jobs_not_modified(req, etag)) {
+            free(text);
+            http_reply_static(req, MHD_HTTP_NOT_MODIFIED, NULL, "", 0);
+            return;
+        }
     }
-    if (e != STORE_OK) {
-        http_reply_problem(req, e == STORE_EBUSY ? 503 : 500,
-                           e == STORE_EBUSY ? "busy" : "internal", "", NULL,
-                           "could not read the job (%s)", store_strerror(e));
-        return;
-    }
-    text = jobs_render(&job, &len);
-    jobs_cache_put(&job, text, len);
-    store_job_cleanup(&job);
     http_reply_buf(req, status, "application/json", text, len);
 }
 

@@ -28,6 +28,7 @@ struct jobs_cache_slot {
     int64_t id;
     char *text;
     size_t len;
+    char etag[JOBS_ETAG_LEN];
 };
 
 static struct jobs_cache_slot jobs_cache[JOBS_CACHE_SLOTS];
@@ -39,7 +40,17 @@ static void jobs_cache_init(void)
         pthread_mutex_init(&jobs_cache[i].mu, NULL);
 }
 
-char *jobs_cache_get(int64_t id, size_t *out_len)
+int jobs_etag(const char *text, size_t len, char out[JOBS_ETAG_LEN])
+{
+    char hex[65];
+
+    if (util_sha256_hex(text, len, hex) != 0)
+        return -1;
+    snprintf(out, JOBS_ETAG_LEN, "\"%.32s\"", hex);
+    return 0;
+}
+
+char *jobs_cache_get(int64_t id, size_t *out_len, char out_etag[JOBS_ETAG_LEN])
 {
     struct jobs_cache_slot *s;
     char *copy = NULL;
@@ -52,13 +63,15 @@ char *jobs_cache_get(int64_t id, size_t *out_len)
         if (copy != NULL) {
             memcpy(copy, s->text, s->len + 1);
             *out_len = s->len;
+            memcpy(out_etag, s->etag, JOBS_ETAG_LEN);
         }
     }
     pthread_mutex_unlock(&s->mu);
     return copy;
 }
 
-void jobs_cache_put(const struct store_job *job, const char *text, size_t len)
+void jobs_cache_put(const struct store_job *job, const char *text, size_t len,
+                    const char *etag)
 {
     struct jobs_cache_slot *s;
     char *copy;
@@ -76,6 +89,7 @@ void jobs_cache_put(const struct store_job *job, const char *text, size_t len)
     s->id = job->id;
     s->text = copy;
     s->len = len;
+    snprintf(s->etag, sizeof s->etag, "%s", etag);
     pthread_mutex_unlock(&s->mu);
 }
 

@@ -70,14 +70,20 @@ int jobs_spec_encode(const struct ms_spec *spec, char **out_json,
  * verbatim (they were written by the daemon as JSON). */
 char *jobs_render(const struct store_job *job, size_t *out_len);
 
+/* Strong entity tag of a rendered job: "\"" + 32 hex digits + "\"". */
+#define JOBS_ETAG_LEN 35
+/* The ETag of text (first 128 bits of its SHA-256). 0 or -1. */
+int jobs_etag(const char *text, size_t len, char out[JOBS_ETAG_LEN]);
+
 /*
  * A cache of rendered done jobs (a done job never changes again), so
  * repeated GETs and duplicate POSTs skip SQLite and rendering. get returns
  * a malloc'd copy (NULL on a miss); put ignores jobs that are not done.
  * Thread-safe. jobs_cache_clear frees everything (at exit).
  */
-char *jobs_cache_get(int64_t id, size_t *out_len);
-void jobs_cache_put(const struct store_job *job, const char *text, size_t len);
+char *jobs_cache_get(int64_t id, size_t *out_len, char out_etag[JOBS_ETAG_LEN]);
+void jobs_cache_put(const struct store_job *job, const char *text, size_t len,
+                    const char *etag);
 void jobs_cache_clear(void);
 
 /* Append the same object to a string builder. */

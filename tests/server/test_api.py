@@ -87,6 +87,17 @@ def run(f, binary):
         print("start latency on an idle worker: %d ms" % lat)
         f.check(lat < 250, "job started within 250 ms (%d ms)" % lat)
 
+        # ETag: a conditional GET of an unchanged job is 304.
+        st, h, _ = d.request("GET", "/v1/jobs/%d" % e["id"])
+        etag = h.get("etag", "")
+        st, h2, body = d.request("GET", "/v1/jobs/%d" % e["id"], raw=True,
+                                 headers={"If-None-Match": etag})
+        f.check(etag.startswith('"') and st == 304 and body == b"",
+                "If-None-Match -> 304 (%s, %r)" % (st, etag))
+        st, _, _ = d.request("GET", "/v1/jobs/%d" % e["id"],
+                             headers={"If-None-Match": '"other"'})
+        f.check(st == 200, "other ETag -> 200")
+
         # Dedup: identical canonical spec -> the done job, 200.
         st, h, dup = d.request("POST", "/v1/jobs", msd.emax())
         f.check(st == 200 and dup["id"] == e["id"], "dedup 200 same id")
