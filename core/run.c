@@ -155,7 +155,32 @@ ms_err ms_run(const struct ms_spec *spec_in, const struct ms_run_opts *opts,
     long n_meas = lround(spec.time.measure_s / p.dt);
     if (n_meas < 1)
         n_meas = 1;
-    int nb = n_meas < N_BATCHES ? (int)n_meas : N_BATCHES;
+    /* Batches for the standard errors. The charge's motion is periodic
+     * with the mill's revolution (gravity turns relative to the jar), so a
+     * batch that is not a whole number of revolutions samples a different
+     * phase each time and inflates the batch-to-batch scatter. When the
+     * window holds at least two revolutions, batches are whole revolutions
+     * (up to N_BATCHES of them); any tail after the last whole batch counts
+     * in the totals but not in the batches. Shorter windows fall back to
+     * N_BATCHES equal batches. */
+    long bend[N_BATCHES + 1]; /* step at which batch b ends */
+    int nb;
+    double t_rev = 60.0 / spec.speed_rpm;
+    long n_rev = (long)floor(spec.time.measure_s / t_rev + 1e-9);
+    if (n_rev >= 2) {
+        nb = n_rev < N_BATCHES ? (int)n_rev : N_BATCHES;
+        long per = n_rev / nb;
+        for (int b = 0; b < nb; b++) {
+            bend[b] = lround((double)((b + 1) * per) * t_rev / p.dt);
+            if (bend[b] > n_meas)
+                bend[b] = n_meas;
+        }
+    } else {
+        nb = n_meas < N_BATCHES ? (int)n_meas : N_BATCHES;
+        for (int b = 0; b < nb; b++)
+            bend[b] = (long)((double)n_meas * (b + 1) / nb);
+    }
+    bend[nb] = n_meas; /* the tail segment (may be empty) */
     dem_set_motion_start(d, (double)n_settle * p.dt);
 
     struct stepper st = {
@@ -186,22 +211,25 @@ ms_err ms_run(const struct ms_spec *spec_in, const struct ms_run_opts *opts,
     dem_take_tally(d, &tally); /* discard anything before the window */
     dem_set_measuring(d, 1);
     long done_meas = 0;
-    for (int b = 0; b < nb; b++) {
-        long end = (long)((double)n_meas * (b + 1) / nb);
-        long k = end - done_meas;
+    for (int b = 0; b <= nb; b++) {
+        long k = bend[b] - done_meas;
+        if (k <= 0)
+            continue;
         err = advance(&st, k);
         if (err != MS_OK)
             goto out;
-        done_meas = end;
+        done_meas = bend[b];
         dem_take_tally(d, &tally);
-        double tb = (double)k * p.dt;
-        uint64_t ev = tally.events[0] + tally.events[1];
-        double se = tally.se_sum[0] + tally.se_sum[1];
-        cf_b[b] = (double)ev / tb;
-        sen_b[b] = ev ? se / (double)ev : 0.0;
-        pt_b[b] = tally.dissipated_j / tb;
-        pn_b[b] = se / tb;
-        pd_b[b] = tally.drive_j / tb;
+        if (b < nb) {
+            double tb = (double)k * p.dt;
+            uint64_t ev = tally.events[0] + tally.events[1];
+            double se = tally.se_sum[0] + tally.se_sum[1];
+            cf_b[b] = (double)ev / tb;
+            sen_b[b] = ev ? se / (double)ev : 0.0;
+            pt_b[b] = tally.dissipated_j / tb;
+            pn_b[b] = se / tb;
+            pd_b[b] = tally.drive_j / tb;
+        }
         for (int c = 0; c < 2; c++) {
             sum.events[c] += tally.events[c];
             sum.se_sum[c] += tally.se_sum[c];

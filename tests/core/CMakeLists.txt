@@ -7,3 +7,6 @@ foreach(t test_contact test_energy test_spec test_mill)
     set_tests_properties(core.${t} PROPERTIES LABELS core TIMEOUT 600)
   endif()
 endforeach()
+# test_mill runs the force loop on two threads: sharing a core with another
+# test turns every barrier into a wait for a time slice.
+set_tests_properties(core.test_mill PROPERTIES RUN_SERIAL TRUE)
