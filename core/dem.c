@@ -957,43 +957,13 @@ static void force_pass(struct dem *d)
         d->ve[k] = d->v[k] + d->fo[k] * hm;
         d->we[k] = d->w[k] + d->tqo[k] * hi;
     }
-    if (d->threads == 1) {
-        memset(d->f, 0, n3 * sizeof(double));
-        memset(d->tq, 0, n3 * sizeof(double));
-        force_range(d, 0, n, d->f, d->tq, &d->tally[0], &d->uel_t[0]);
-    } else {
-#ifdef MS_HAVE_OPENMP
-        const int nt = d->threads;
-#pragma omp parallel num_threads(nt)
-        {
-            int tid = omp_get_thread_num();
-            double *fb = d->fbuf + (size_t)tid * 2 * n3;
-            double *tb = fb + n3;
-            memset(fb, 0, 2 * n3 * sizeof(double));
-            double uel = 0.0, u;
-            /* Static chunks: the same thread always gets the same media,
-             * so a run is reproducible for a given thread count. */
-            const int chunk = 8;
-#pragma omp for schedule(static)
-            for (int c = 0; c < (n + chunk - 1) / chunk; c++) {
-                int a = c * chunk, b = a + chunk < n ? a + chunk : n;
-                force_range(d, a, b, fb, tb, &d->tally[tid], &u);
-                uel += u;
-            }
-            d->uel_t[tid] = uel;
-#pragma omp for schedule(static)
-            for (size_t k = 0; k < n3; k++) {
-                double sf = 0.0, st = 0.0;
-                for (int t = 0; t < nt; t++) {
-                    sf += d->fbuf[(size_t)t * 2 * n3 + k];
-                    st += d->fbuf[(size_t)t * 2 * n3 + n3 + k];
-                }
-                d->f[k] = sf;
-                d->tq[k] = st;
-            }
-        }
-#endif
-    }
+    /* Serial: the single-thread step loop, and the first pass of any run
+     * (dem_prime); with T > 1 threads the passes of step_parallel follow. */
+    memset(d->f, 0, n3 * sizeof(double));
+    memset(d->tq, 0, n3 * sizeof(double));
+    for (int t = 0; t < d->threads; t++)
+        d->uel_t[t] = 0.0;
+    force_range(d, 0, n, d->f, d->tq, &d->tally[0], &d->uel_t[0]);
     double uel = 0.0;
     for (int t = 0; t < d->threads; t++)
         uel += d->uel_t[t];
