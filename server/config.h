@@ -24,7 +24,7 @@ struct config {
     enum log_level log_level;
     int workers;         /* DEM worker threads */
     int sim_threads;     /* OpenMP threads per job */
-    int http_threads;    /* MHD thread pool size */
+    int http_threads;    /* MHD thread pool size (2 x cores) */
     long long max_queue; /* queued jobs before 429 */
     long long max_body;  /* request body cap, bytes */
     int connection_limit;
