@@ -15,6 +15,7 @@
 #include "config.h"
 #include "http.h"
 #include "jobs.h"
+#include "metrics.h"
 #include "router.h"
 #include "store.h"
 #include "util.h"
@@ -107,6 +108,7 @@ static void api_jobs_submit_error(struct http_req *req, enum jobs_err err)
 {
     switch (err) {
     case JOBS_EFULL:
+        metrics_reject(METRICS_REJECT_QUEUE_FULL);
         http_reply_header(req, "Retry-After", "10");
         http_reply_problem(req, MHD_HTTP_TOO_MANY_REQUESTS, "queue-full", "",
                            NULL,
@@ -163,6 +165,7 @@ static void api_jobs_create(struct http_req *req)
         return;
     memset(&cerr, 0, sizeof cerr);
     if (codec_spec_from_json(body, &spec, &cerr) != 0) {
+        metrics_reject(METRICS_REJECT_INVALID);
         json_decref(body);
         http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "invalid-field",
                            cerr.field, NULL, "%s%s%s", cerr.field,

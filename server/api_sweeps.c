@@ -20,6 +20,7 @@
 #include "http.h"
 #include "jobs.h"
 #include "jsonout.h"
+#include "metrics.h"
 #include "router.h"
 #include "store.h"
 #include "util.h"
@@ -252,6 +253,7 @@ static void sweeps_create(struct http_req *req)
         http_reply_header(req, "Location", loc);
         sweeps_reply(req, c, sweep_id, MHD_HTTP_ACCEPTED);
     } else if (e == STORE_EFULL) {
+        metrics_reject(METRICS_REJECT_QUEUE_FULL);
         http_reply_header(req, "Retry-After", "10");
         http_reply_problem(req, MHD_HTTP_TOO_MANY_REQUESTS, "queue-full", "",
                            NULL,

@@ -116,8 +116,17 @@ void log_job(enum log_level level, const char *event, int64_t job_id,
 void log_request(const char *request_id, const char *method, const char *route,
                  const char *path, unsigned status, double dur_ms)
 {
+    char safe[256];
+    size_t i = 0;
+
     if (LOG_INFO < log_min)
         return;
+    /* The path is client input: keep it printable ASCII, so the line is
+     * always valid UTF-8 (jansson refuses anything else) and one line. */
+    for (; path[i] != '\0' && i + 1 < sizeof safe; i++)
+        safe[i] = (path[i] >= 0x20 && path[i] < 0x7f) ? path[i] : '?';
+    safe[i] = '\0';
+    path = safe;
     if (log_fmt == LOG_FORMAT_JSON) {
         log_emit(LOG_INFO,
                  json_pack("{s:s, s:s, s:s, s:s, s:s, s:i, s:f}", "event",
