@@ -1,8 +1,8 @@
 # Server tests: a C unit test of the store, and live-daemon tests in python3
 # (stdlib only) that start millsimd on 127.0.0.1 with port 0.
-add_executable(test_store test_store.c)
-target_link_libraries(test_store PRIVATE millsim_server ms_check)
-add_test(NAME server_store COMMAND test_store)
+add_executable(test_server_store test_store.c)
+target_link_libraries(test_server_store PRIVATE millsim_server ms_check)
+add_test(NAME server_store COMMAND test_server_store)
 
 find_program(MS_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT MS_PYTHON3)

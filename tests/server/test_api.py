@@ -15,6 +15,12 @@ import msd  # noqa: E402
 
 JOB_KEYS = {"id", "state", "progress", "spec", "created_at", "started_at",
             "finished_at", "error", "result"}
+# Timing bounds: the issue asks start < 50 ms (measured by bench/ and
+# printed here; asserted with room for a loaded CI machine) and cancel
+# within 1 s; the sanitizer build gets twice that.
+SANITIZED = bool(os.environ.get("MS_SANITIZED"))
+START_MS = 1000 if SANITIZED else 250
+CANCEL_S = 2.0 if SANITIZED else 1.0
 RESULT_KEYS = {"media_count", "timestep_s", "collision_frequency_hz",
                "stressing_energy_j", "power_w", "spectrum", "energy_balance",
                "performance"}
@@ -85,7 +91,8 @@ def run(f, binary):
                              "WHERE id = ?", (j["id"],)).fetchone()
         con.close()
         print("start latency on an idle worker: %d ms" % lat)
-        f.check(lat < 250, "job started within 250 ms (%d ms)" % lat)
+        f.check(lat < START_MS, "job started within %d ms (%d ms)" %
+                (START_MS, lat))
 
         # ETag: a conditional GET of an unchanged job is 304.
         st, h, _ = d.request("GET", "/v1/jobs/%d" % e["id"])
@@ -229,8 +236,8 @@ def run(f, binary):
         cj = d.wait_job(run_j["id"], timeout=10)
         dt = time.time() - t0
         print("running job cancelled in %.3f s" % dt)
-        f.check(cj["state"] == "cancelled" and dt < 1.0,
-                "worker stopped within a second (%.3f s)" % dt)
+        f.check(cj["state"] == "cancelled" and dt < CANCEL_S,
+                "worker stopped within %.0f s (%.3f s)" % (CANCEL_S, dt))
         st, _, again = d.request("DELETE", "/v1/jobs/%d" % run_j["id"])
         f.check(st == 409, "cancel a cancelled job: 409")
 
