@@ -68,6 +68,7 @@ struct http_req {
     int too_big;
     /* the reply */
     int replied;
+    int sent;
     unsigned status;
     const char *ctype;
     char *resp; /* owned unless resp_static */
@@ -395,6 +396,8 @@ static enum MHD_Result http_send(struct http_req *req)
     MHD_add_response_header(resp, "X-Content-Type-Options", "nosniff");
     for (size_t i = 0; i < req->nheaders; i++)
         MHD_add_response_header(resp, req->hname[i], req->hvalue[i]);
+    if (cfg->cors_origin[0] != '\0' && strcmp(cfg->cors_origin, "*") != 0)
+        MHD_add_response_header(resp, "Vary", "Origin");
     if (cfg->cors_origin[0] != '\0' &&
         (origin = http_req_header(req, "Origin")) != NULL) {
         if (strcmp(cfg->cors_origin, "*") == 0) {
@@ -402,7 +405,6 @@ static enum MHD_Result http_send(struct http_req *req)
         } else if (strcmp(cfg->cors_origin, origin) == 0) {
             MHD_add_response_header(resp, "Access-Control-Allow-Origin",
                                     origin);
-            MHD_add_response_header(resp, "Vary", "Origin");
         }
         MHD_add_response_header(resp, "Access-Control-Expose-Headers",
                                 "Location, X-Request-Id, Retry-After, "
@@ -410,16 +412,28 @@ static enum MHD_Result http_send(struct http_req *req)
     }
     ret = MHD_queue_response(req->conn, req->status, resp);
     MHD_destroy_response(resp);
+    req->sent = 1;
     return ret;
 }
 
-/* Answer now with a problem (first call or last call). */
+/* Answer now with a problem (first call or last call). Answering on the
+ * first call makes MHD close the connection, so only 413 does that. */
 static enum MHD_Result http_fail(struct http_req *req, unsigned status,
                                  const char *type, const char *field,
                                  const char *detail)
 {
     http_reply_problem(req, status, type, field, NULL, "%s", detail);
     return http_send(req);
+}
+
+/* Decide now, answer on the last call (after the body was drained, not
+ * stored), so the connection stays usable for the next request. */
+static enum MHD_Result http_fail_later(struct http_req *req, unsigned status,
+                                       const char *type, const char *field,
+                                       const char *detail)
+{
+    http_reply_problem(req, status, type, field, NULL, "%s", detail);
+    return MHD_YES;
 }
 
 static int http_media_is_json(const char *ct)
@@ -467,8 +481,8 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
 
     rr = router_match(req->method, url, &req->match);
     if (rr == ROUTER_NOT_FOUND)
-        return http_fail(req, MHD_HTTP_NOT_FOUND, "not-found", "path",
-                         "no resource at this path");
+        return http_fail_later(req, MHD_HTTP_NOT_FOUND, "not-found", "path",
+                               "no resource at this path");
     if (strcmp(req->method, "OPTIONS") == 0) {
         http_reply_static(req, MHD_HTTP_NO_CONTENT, NULL, "", 0);
         http_reply_header(req, "Allow", req->match.allow);
@@ -490,15 +504,16 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
                  "%s",
                  req->method, req->match.allow);
         http_reply_header(req, "Allow", req->match.allow);
-        return http_fail(req, MHD_HTTP_METHOD_NOT_ALLOWED, "method-not-allowed",
-                         "method", detail);
+        return http_fail_later(req, MHD_HTTP_METHOD_NOT_ALLOWED,
+                               "method-not-allowed", "method", detail);
     }
     route = req->match.route;
     if ((route->flags & ROUTE_WRITE) && atomic_load(&app->draining)) {
         metrics_reject(METRICS_REJECT_DRAINING);
         http_reply_header(req, "Retry-After", "5");
-        return http_fail(req, MHD_HTTP_SERVICE_UNAVAILABLE, "shutting-down", "",
-                         "the service is shutting down; retry later");
+        return http_fail_later(req, MHD_HTTP_SERVICE_UNAVAILABLE,
+                               "shutting-down", "",
+                               "the service is shutting down; retry later");
     }
     if ((route->flags & ROUTE_WRITE) && app->has_token) {
         int present = 0;
@@ -508,11 +523,11 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
                               present ? "Bearer realm=\"millsimd\", "
                                         "error=\"invalid_token\""
                                       : "Bearer realm=\"millsimd\"");
-            return http_fail(req, MHD_HTTP_UNAUTHORIZED, "unauthorized",
-                             "Authorization",
-                             present ? "the bearer token is not valid"
-                                     : "this request needs "
-                                       "\"Authorization: Bearer <token>\"");
+            return http_fail_later(
+                req, MHD_HTTP_UNAUTHORIZED, "unauthorized", "Authorization",
+                present ? "the bearer token is not valid"
+                        : "this request needs "
+                          "\"Authorization: Bearer <token>\"");
         }
     }
     cl = http_req_header(req, MHD_HTTP_HEADER_CONTENT_LENGTH);
@@ -531,9 +546,9 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
     }
     if ((route->flags & ROUTE_JSON_BODY) &&
         !http_media_is_json(http_req_header(req, MHD_HTTP_HEADER_CONTENT_TYPE)))
-        return http_fail(req, MHD_HTTP_UNSUPPORTED_MEDIA_TYPE,
-                         "unsupported-media-type", "Content-Type",
-                         "send the body as Content-Type: application/json");
+        return http_fail_later(
+            req, MHD_HTTP_UNSUPPORTED_MEDIA_TYPE, "unsupported-media-type",
+            "Content-Type", "send the body as Content-Type: application/json");
     return MHD_YES;
 }
 
@@ -600,12 +615,13 @@ static enum MHD_Result http_on_request(void *cls, struct MHD_Connection *conn,
         return http_first(req, url);
     }
     if (*upload_data_size != 0) {
-        http_append(req, upload_data, *upload_data_size);
+        if (!req->replied) /* a decided request only drains its body */
+            http_append(req, upload_data, *upload_data_size);
         *upload_data_size = 0;
         return MHD_YES;
     }
-    if (req->replied) /* answered on the first call */
-        return MHD_YES;
+    if (req->replied) /* decided on the first call */
+        return req->sent ? MHD_YES : http_send(req);
     if (req->too_big) {
         char detail[128];
         metrics_reject(METRICS_REJECT_BODY_TOO_LARGE);
