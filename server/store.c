@@ -354,6 +354,10 @@ void store_conn_close(struct store_conn *c)
         return;
     for (int i = 0; i < Q_COUNT; i++)
         sqlite3_finalize(c->stmts[i]);
+    /* Cheap, and keeps the planner's statistics fresh on long-lived
+     * databases (recommended before closing). */
+    if (c->db != NULL)
+        sqlite3_exec(c->db, "PRAGMA optimize", NULL, NULL, NULL);
     sqlite3_close_v2(c->db);
     free(c);
 }
