@@ -5,6 +5,7 @@
 #include "mill.h"
 
 #include <string.h>
+#include <threads.h>
 
 extern const struct mill ms_mill_emax;
 extern const struct mill ms_mill_planetary;
@@ -17,6 +18,14 @@ static const struct mill *const mills[] = {
 #define N_MILLS (sizeof mills / sizeof mills[0])
 
 static const char *mill_names[N_MILLS + 1];
+static once_flag mill_names_once = ONCE_FLAG_INIT;
+
+static void mill_names_init(void)
+{
+    for (size_t i = 0; i < N_MILLS; i++)
+        mill_names[i] = mills[i]->name;
+    mill_names[N_MILLS] = NULL;
+}
 
 const struct mill *mill_find(const char *name)
 {
@@ -28,11 +37,9 @@ const struct mill *mill_find(const char *name)
 
 const char *const *ms_mill_names(void)
 {
-    /* Filled on every call with the same constant pointers: idempotent, so
-     * concurrent first calls are harmless. */
-    for (size_t i = 0; i < N_MILLS; i++)
-        mill_names[i] = mills[i]->name;
-    mill_names[N_MILLS] = NULL;
+    /* Filled once (C11 call_once): the daemon's HTTP threads and workers
+     * call this concurrently. */
+    call_once(&mill_names_once, mill_names_init);
     return mill_names;
 }
 
