@@ -26,6 +26,7 @@
 #include "cli.h"
 #include "codec.h"
 #include "fit.h"
+#include "fit_json.h"
 #include "millsim.h"
 #include "models.h"
 
@@ -176,11 +177,6 @@ static int parse_vary(const char *text, unsigned *mask)
     return CLI_EXIT_OK;
 }
 
-static json_t *num(double v)
-{
-    return isfinite(v) ? json_real(v) : json_null();
-}
-
 static const char *const symbols[FIT_NPARAM] = {"n", "d", "phi"};
 
 static void equation(const struct fit_result *f, char *buf, size_t len)
@@ -193,50 +189,15 @@ static void equation(const struct fit_result *f, char *buf, size_t len)
                                      symbols[p], exps[p]);
 }
 
+/* The fit object of GET /v1/fits/{id}, residuals labelled by source. */
 static json_t *fit_json(const struct fit_result *f, const char *mill,
                         const struct fit_input *in, const double *resid)
 {
-    json_t *o = json_object(), *ex = json_object(), *se = json_object();
-    json_t *val = json_object(), *var = json_array(), *res = json_array();
-    char eq[64];
+    json_t *o = fit_json_to(f, mill), *res = json_array();
 
-    equation(f, eq, sizeof eq);
-    json_object_set_new(o, "quantity",
-                        json_string(fit_quantity_name(f->quantity)));
-    json_object_set_new(o, "mill", json_string(mill));
-    json_object_set_new(o, "equation", json_string(eq));
-    json_object_set_new(o, "npoints", json_integer(f->npoints));
-    for (int p = 0; p < FIT_NPARAM; p++) {
-        const char *name = fit_param_name((enum fit_param)p);
-        if (f->fitted & FIT_MASK(p)) {
-            json_array_append_new(var, json_string(name));
-            json_object_set_new(ex, name, num(f->exponent[p]));
-            json_object_set_new(se, name, num(f->exponent_stderr[p]));
-        }
-        json_t *r = json_array();
-        json_array_append_new(r, num(f->range_min[p]));
-        json_array_append_new(r, num(f->range_max[p]));
-        json_object_set_new(val, name, r);
-    }
-    json_object_set_new(o, "varied", var);
-    json_object_set_new(o, "k", num(f->k));
-    json_object_set_new(o, "ln_k", num(f->ln_k));
-    json_object_set_new(o, "ln_k_stderr", num(f->ln_k_stderr));
-    json_object_set_new(o, "exponents", ex);
-    json_object_set_new(o, "stderr", se);
-    json_object_set_new(o, "r2", num(f->r2));
-    json_object_set_new(o, "residual_stderr", num(f->residual_stderr));
-    json_object_set_new(o, "dof", json_integer(f->dof));
-    json_object_set_new(o, "validity", val);
     for (size_t i = 0; i < in->n; i++) {
-        json_t *r = json_object();
+        json_t *r = fit_json_residual(f, &in->pts[i], resid[i]);
         json_object_set_new(r, "source", json_string(in->labels[i]));
-        for (int p = 0; p < FIT_NPARAM; p++)
-            json_object_set_new(r, fit_param_name((enum fit_param)p),
-                                num(in->pts[i].x[p]));
-        json_object_set_new(r, "observed", num(in->pts[i].q));
-        json_object_set_new(r, "predicted", num(fit_eval(f, in->pts[i].x)));
-        json_object_set_new(r, "ln_residual", num(resid[i]));
         json_array_append_new(res, r);
     }
     json_object_set_new(o, "residuals", res);

@@ -35,6 +35,7 @@
 #include "codec.h"
 #include "derived.h"
 #include "fit.h"
+#include "fit_json.h"
 #include "http.h"
 #include "jobs.h"
 #include "models.h"
@@ -75,120 +76,6 @@ static double get_num(const json_t *o, const char *key)
 {
     const json_t *v = json_object_get(o, key);
     return json_is_number(v) ? json_number_value(v) : NAN;
-}
-
-/* The fit object (everything needed to rebuild the fit, plus residuals). */
-static json_t *fit_to_json(const struct fit_result *f, const char *mill,
-                           json_t *residuals /* stolen, may be NULL */)
-{
-    json_t *o = json_object(), *ex = json_object(), *se = json_object();
-    json_t *val = json_object(), *var = json_array(), *cov = json_array();
-    static const char *const exps[FIT_NPARAM] = {"a", "b", "c"};
-    static const char *const sym[FIT_NPARAM] = {"n", "d", "phi"};
-    char eq[64];
-    size_t used = (size_t)snprintf(eq, sizeof eq, "Q = k");
-
-    for (int p = 0; p < FIT_NPARAM; p++) {
-        const char *name = fit_param_name((enum fit_param)p);
-        if (f->fitted & FIT_MASK(p)) {
-            used += (size_t)snprintf(eq + used, sizeof eq - used, " %s^%s",
-                                     sym[p], exps[p]);
-            json_array_append_new(var, json_string(name));
-            json_object_set_new(ex, name, num(f->exponent[p]));
-            json_object_set_new(se, name, num(f->exponent_stderr[p]));
-        }
-        json_object_set_new(
-            val, name,
-            json_pack("[oo]", num(f->range_min[p]), num(f->range_max[p])));
-    }
-    for (int i = 0; i <= FIT_NPARAM; i++) {
-        json_t *row = json_array();
-        for (int j = 0; j <= FIT_NPARAM; j++)
-            json_array_append_new(row, num(f->cov[i][j]));
-        json_array_append_new(cov, row);
-    }
-    json_object_set_new(o, "quantity",
-                        json_string(fit_quantity_name(f->quantity)));
-    json_object_set_new(o, "mill", json_string(mill));
-    json_object_set_new(o, "equation", json_string(eq));
-    json_object_set_new(o, "npoints", json_integer(f->npoints));
-    json_object_set_new(o, "varied", var);
-    json_object_set_new(o, "k", num(f->k));
-    json_object_set_new(o, "ln_k", num(f->ln_k));
-    json_object_set_new(o, "ln_k_stderr", num(f->ln_k_stderr));
-    json_object_set_new(o, "exponents", ex);
-    json_object_set_new(o, "stderr", se);
-    json_object_set_new(o, "r2", num(f->r2));
-    json_object_set_new(o, "residual_stderr", num(f->residual_stderr));
-    json_object_set_new(o, "dof", json_integer(f->dof));
-    json_object_set_new(o, "validity", val);
-    json_object_set_new(o, "covariance", cov);
-    if (residuals != NULL)
-        json_object_set_new(o, "residuals", residuals);
-    return o;
-}
-
-/* Rebuild a fit from its stored object. 0 or -1. */
-static int fit_from_json(const json_t *o, struct fit_result *out)
-{
-    struct fit_result f;
-    memset(&f, 0, sizeof f);
-    int q =
-        fit_quantity_parse(json_string_value(json_object_get(o, "quantity")));
-    const json_t *var = json_object_get(o, "varied");
-    const json_t *ex = json_object_get(o, "exponents");
-    const json_t *se = json_object_get(o, "stderr");
-    const json_t *val = json_object_get(o, "validity");
-    const json_t *cov = json_object_get(o, "covariance");
-    size_t i;
-    json_t *v;
-
-    if (q < 0 || !json_is_array(var) || !json_is_object(val))
-        return -1;
-    f.quantity = (enum fit_quantity)q;
-    f.npoints = (int)json_integer_value(json_object_get(o, "npoints"));
-    f.dof = (int)json_integer_value(json_object_get(o, "dof"));
-    f.k = get_num(o, "k");
-    f.ln_k = get_num(o, "ln_k");
-    f.ln_k_stderr = get_num(o, "ln_k_stderr");
-    f.r2 = get_num(o, "r2");
-    f.residual_stderr = get_num(o, "residual_stderr");
-    json_array_foreach(var, i, v)
-    {
-        int p = fit_param_parse(json_string_value(v));
-        if (p < 0)
-            return -1;
-        f.fitted |= FIT_MASK(p);
-    }
-    f.ncoef = 1;
-    for (int p = 0; p < FIT_NPARAM; p++) {
-        const char *name = fit_param_name((enum fit_param)p);
-        const json_t *r = json_object_get(val, name);
-        f.range_min[p] = json_is_number(json_array_get(r, 0))
-                             ? json_number_value(json_array_get(r, 0))
-                             : NAN;
-        f.range_max[p] = json_is_number(json_array_get(r, 1))
-                             ? json_number_value(json_array_get(r, 1))
-                             : NAN;
-        f.exponent_stderr[p] = NAN;
-        if (f.fitted & FIT_MASK(p)) {
-            f.ncoef++;
-            f.exponent[p] = get_num(ex, name);
-            f.exponent_stderr[p] = get_num(se, name);
-            if (!isfinite(f.exponent[p]))
-                return -1;
-        }
-    }
-    for (int a = 0; a <= FIT_NPARAM; a++)
-        for (int b = 0; b <= FIT_NPARAM; b++) {
-            const json_t *c =
-                json_array_get(json_array_get(cov, (size_t)a), (size_t)b);
-            f.cov[a][b] = json_is_number(c) ? json_number_value(c) : NAN;
-        }
-    if (!isfinite(f.ln_k))
-        return -1;
-    *out = f;
-    return 0;
 }
 
 /* Append under the write lock (caller holds it). 0 or -1 (memory). */
@@ -245,7 +132,7 @@ static int cache_load(struct app *app)
         const char *body = (const char *)sqlite3_column_text(st, 2);
         json_t *o = body ? json_loads(body, 0, NULL) : NULL;
         struct fit_result f;
-        if (o != NULL && mill != NULL && fit_from_json(o, &f) == 0)
+        if (o != NULL && mill != NULL && fit_json_from(o, &f) == 0)
             (void)cache_append_locked(sqlite3_column_int64(st, 0), mill,
                                       sqlite3_column_int64(st, 3), &f, body);
         json_decref(o);
@@ -905,16 +792,14 @@ static void api_fits_create(struct http_req *req)
         goto out;
     }
     json_t *rs = json_array();
-    for (size_t i = 0; i < g.n; i++)
-        json_array_append_new(
-            rs,
-            json_pack("{s:I,s:o,s:o,s:o,s:o,s:o,s:o}", "job_id",
-                      (json_int_t)g.job_ids[i], "speed_rpm", num(g.pts[i].x[0]),
-                      "media_diameter_mm", num(g.pts[i].x[1]), "filling_ratio",
-                      num(g.pts[i].x[2]), "observed", num(g.pts[i].q),
-                      "predicted", num(fit_eval(&f, g.pts[i].x)), "ln_residual",
-                      num(resid[i])));
-    fitobj = fit_to_json(&f, g.mill, rs);
+    for (size_t i = 0; i < g.n; i++) {
+        json_t *r = fit_json_residual(&f, &g.pts[i], resid[i]);
+        json_object_set_new(r, "job_id",
+                            json_integer((json_int_t)g.job_ids[i]));
+        json_array_append_new(rs, r);
+    }
+    fitobj = fit_json_to(&f, g.mill);
+    json_object_set_new(fitobj, "residuals", rs);
     if (sw != NULL)
         json_object_set(fitobj, "sweep_id", sw);
     json_object_set_new(fitobj, "skipped_jobs",

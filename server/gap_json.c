@@ -1,1 +1,465 @@
-../cli/gap_json.c
+/*
+ * gap_json.c — experiment sets and gap reports as JSON; see gap_json.h.
+ */
+#include "gap_json.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static void fail(struct codec_error *err, const char *field, const char *msg)
+{
+    /* Precisions keep both inside their buffers (128 and 256 bytes). */
+    snprintf(err->field, sizeof err->field, "%.127s", field);
+    snprintf(err->message, sizeof err->message, "%.255s", msg);
+}
+
+static int get_number(const json_t *v, const char *path, double *out,
+                      struct codec_error *err)
+{
+    if (!json_is_number(v) || !isfinite(json_number_value(v))) {
+        fail(err, path, "expected a finite number");
+        return -1;
+    }
+    *out = json_number_value(v);
+    return 0;
+}
+
+static int number_array(const json_t *v, const char *path, double *out,
+                        size_t *n, struct codec_error *err)
+{
+    char p[160];
+    if (!json_is_array(v)) {
+        fail(err, path, "expected an array of numbers");
+        return -1;
+    }
+    if (json_array_size(v) > GAP_SERIES_MAX) {
+        fail(err, path, "too many points (at most 256)");
+        return -1;
+    }
+    for (size_t i = 0; i < json_array_size(v); i++) {
+        snprintf(p, sizeof p, "%s[%zu]", path, i);
+        if (get_number(json_array_get(v, i), p, &out[i], err) != 0)
+            return -1;
+    }
+    *n = json_array_size(v);
+    return 0;
+}
+
+static int parse_measurement(const json_t *o, size_t i,
+                             struct gap_measurement *m, struct codec_error *err)
+{
+    char base[48], p[160];
+    const char *key;
+    json_t *v;
+    int have_obs = 0, have_cond = 0;
+    size_t nt = 0, nT = 0;
+
+    snprintf(base, sizeof base, "measurements[%zu]", i);
+    if (!json_is_object(o)) {
+        fail(err, base, "expected an object");
+        return -1;
+    }
+    json_object_foreach((json_t *)o, key, v)
+    {
+        snprintf(p, sizeof p, "%s.%s", base, key);
+        if (strcmp(key, "id") == 0) {
+            if (!json_is_string(v) || json_string_length(v) == 0 ||
+                json_string_length(v) >= GAP_ID_MAX) {
+                fail(err, p, "expected a non-empty string (< 64 bytes)");
+                return -1;
+            }
+            snprintf(m->id, sizeof m->id, "%s", json_string_value(v));
+        } else if (strcmp(key, "conditions") == 0) {
+            json_t *c, *ch;
+            struct codec_error ce;
+            if (!json_is_object(v)) {
+                fail(err, p, "expected an object (job-spec fields + chambers)");
+                return -1;
+            }
+            c = json_deep_copy(v);
+            if (c == NULL) {
+                fail(err, p, "out of memory");
+                return -1;
+            }
+            ch = json_object_get(c, "chambers");
+            if (ch != NULL) {
+                if (!json_is_integer(ch) || json_integer_value(ch) < 1 ||
+                    json_integer_value(ch) > 16) {
+                    json_decref(c);
+                    snprintf(p, sizeof p, "%s.conditions.chambers", base);
+                    fail(err, p, "expected an integer in [1, 16]");
+                    return -1;
+                }
+                m->chambers = (int)json_integer_value(ch);
+                json_object_del(c, "chambers");
+            }
+            if (codec_spec_from_json(c, &m->spec, &ce) != 0) {
+                json_decref(c);
+                snprintf(p, sizeof p, "%.47s.conditions%s%.100s", base,
+                         ce.field[0] ? "." : "", ce.field);
+                fail(err, p, ce.message);
+                return -1;
+            }
+            json_decref(c);
+            have_cond = 1;
+        } else if (strcmp(key, "observable") == 0) {
+            int obs = json_is_string(v)
+                          ? gap_observable_from_name(json_string_value(v))
+                          : -1;
+            if (obs < 0) {
+                fail(err, p,
+                     "expected one of power_w, power_heat_w, "
+                     "temperature_series, collision_frequency_hz");
+                return -1;
+            }
+            m->observable = (enum gap_observable)obs;
+            have_obs = 1;
+        } else if (strcmp(key, "value") == 0) {
+            if (get_number(v, p, &m->value, err) != 0)
+                return -1;
+        } else if (strcmp(key, "sigma") == 0) {
+            if (get_number(v, p, &m->sigma, err) != 0)
+                return -1;
+        } else if (strcmp(key, "sigma_c") == 0) {
+            if (get_number(v, p, &m->sigma_c, err) != 0)
+                return -1;
+        } else if (strcmp(key, "ambient_c") == 0) {
+            if (get_number(v, p, &m->ambient_c, err) != 0)
+                return -1;
+        } else if (strcmp(key, "start_c") == 0) {
+            if (get_number(v, p, &m->start_c, err) != 0)
+                return -1;
+        } else if (strcmp(key, "window_s") == 0) {
+            if (get_number(v, p, &m->window_s, err) != 0)
+                return -1;
+        } else if (strcmp(key, "holdout") == 0) {
+            if (!json_is_boolean(v)) {
+                fail(err, p, "expected true or false");
+                return -1;
+            }
+            m->holdout = json_is_true(v) ? 1 : 0;
+        } else if (strcmp(key, "series") == 0) {
+            const char *k2;
+            json_t *v2;
+            if (!json_is_object(v)) {
+                fail(err, p,
+                     "expected {\"t_s\": [...], \"temperature_c\": "
+                     "[...]}");
+                return -1;
+            }
+            json_object_foreach(v, k2, v2)
+            {
+                char p2[200];
+                snprintf(p2, sizeof p2, "%s.%s", p, k2);
+                if (strcmp(k2, "t_s") == 0) {
+                    if (number_array(v2, p2, m->t_s, &nt, err) != 0)
+                        return -1;
+                } else if (strcmp(k2, "temperature_c") == 0) {
+                    if (number_array(v2, p2, m->temperature_c, &nT, err) != 0)
+                        return -1;
+                } else {
+                    fail(err, p2, "unknown field (t_s, temperature_c)");
+                    return -1;
+                }
+            }
+            if (nt != nT) {
+                fail(err, p, "t_s and temperature_c differ in length");
+                return -1;
+            }
+            m->n_points = nt;
+        } else if (strcmp(key, "coolant") == 0) {
+            const char *k2;
+            json_t *v2;
+            if (!json_is_object(v)) {
+                fail(err, p, "expected {\"mass_kg\": .., \"cp_j_kg_k\": ..}");
+                return -1;
+            }
+            json_object_foreach(v, k2, v2)
+            {
+                char p2[200];
+                snprintf(p2, sizeof p2, "%s.%s", p, k2);
+                if (strcmp(k2, "mass_kg") == 0) {
+                    if (get_number(v2, p2, &m->coolant_mass_kg, err) != 0)
+                        return -1;
+                } else if (strcmp(k2, "cp_j_kg_k") == 0) {
+                    if (get_number(v2, p2, &m->coolant_cp_j_kg_k, err) != 0)
+                        return -1;
+                } else {
+                    fail(err, p2, "unknown field (mass_kg, cp_j_kg_k)");
+                    return -1;
+                }
+            }
+        } else {
+            fail(err, p,
+                 "unknown field (id, conditions, observable, value, sigma, "
+                 "holdout, series, coolant, ambient_c, sigma_c, start_c, "
+                 "window_s)");
+            return -1;
+        }
+    }
+    if (m->id[0] == '\0') {
+        snprintf(p, sizeof p, "%s.id", base);
+        fail(err, p, "required");
+        return -1;
+    }
+    if (!have_cond) {
+        snprintf(p, sizeof p, "%s.conditions", base);
+        fail(err, p, "required (mill, speed_rpm, media_diameter_mm, ...)");
+        return -1;
+    }
+    if (!have_obs) {
+        snprintf(p, sizeof p, "%s.observable", base);
+        fail(err, p, "required");
+        return -1;
+    }
+    if (m->observable == GAP_OBS_TEMPERATURE) {
+        if (m->n_points == 0) {
+            snprintf(p, sizeof p, "%s.series", base);
+            fail(err, p, "required for a temperature_series");
+            return -1;
+        }
+    } else if (!isfinite(m->value) || !isfinite(m->sigma)) {
+        snprintf(p, sizeof p, "%s.%s", base,
+                 isfinite(m->value) ? "sigma" : "value");
+        fail(err, p, "required for this observable");
+        return -1;
+    }
+    return 0;
+}
+
+int gap_json_set_from(const json_t *root, struct gap_set *out,
+                      struct codec_error *err)
+{
+    struct gap_set set;
+    const json_t *ms;
+    const char *key;
+    json_t *v;
+    char msg[320];
+
+    memset(err, 0, sizeof *err);
+    if (!json_is_object(root)) {
+        fail(err, "", "expected an object {\"name\", \"measurements\"}");
+        return -1;
+    }
+    json_object_foreach((json_t *)root, key, v)
+    {
+        if (strcmp(key, "name") != 0 && strcmp(key, "measurements") != 0) {
+            fail(err, key, "unknown field (name, measurements)");
+            return -1;
+        }
+    }
+    ms = json_object_get(root, "measurements");
+    if (!json_is_array(ms) || json_array_size(ms) == 0) {
+        fail(err, "measurements", "required: a non-empty array");
+        return -1;
+    }
+    if (json_array_size(ms) > GAP_MEAS_MAX) {
+        fail(err, "measurements", "too many (at most 1024)");
+        return -1;
+    }
+    if (gap_set_init(&set, json_array_size(ms)) != MS_OK) {
+        fail(err, "", "out of memory");
+        return -1;
+    }
+    v = json_object_get(root, "name");
+    if (v != NULL) {
+        if (!json_is_string(v)) {
+            fail(err, "name", "expected a string");
+            goto bad;
+        }
+        snprintf(set.name, sizeof set.name, "%s", json_string_value(v));
+    }
+    for (size_t i = 0; i < set.n; i++)
+        if (parse_measurement(json_array_get(ms, i), i, &set.m[i], err) != 0)
+            goto bad;
+    if (gap_set_validate(&set, msg, sizeof msg) != MS_OK) {
+        /* "measurements[i] (id): field: problem" -> field, problem */
+        const char *sep = strstr(msg, "): ");
+        const char *sep2 = sep ? strstr(sep + 3, ": ") : NULL;
+        if (sep && sep2) {
+            char field[128];
+            const char *b = strchr(msg, ' ');
+            snprintf(field, sizeof field, "%.*s.%.*s", (int)(b - msg), msg,
+                     (int)(sep2 - sep - 3), sep + 3);
+            fail(err, field, sep2 + 2);
+        } else {
+            fail(err, "", msg);
+        }
+        goto bad;
+    }
+    *out = set;
+    return 0;
+bad:
+    gap_set_cleanup(&set);
+    return -1;
+}
+
+static json_t *num(double x)
+{
+    return isfinite(x) ? json_real(x) : json_null();
+}
+
+json_t *gap_json_set_to(const struct gap_set *set)
+{
+    json_t *root = json_object(), *arr = json_array();
+
+    json_object_set_new(root, "name", json_string(set->name));
+    for (size_t i = 0; i < set->n; i++) {
+        const struct gap_measurement *m = &set->m[i];
+        json_t *o = json_object();
+        json_t *cond = codec_spec_to_json(&m->spec);
+        json_object_set_new(cond, "chambers", json_integer(m->chambers));
+        json_object_set_new(o, "id", json_string(m->id));
+        json_object_set_new(o, "conditions", cond);
+        json_object_set_new(o, "observable",
+                            json_string(gap_observable_name(m->observable)));
+        if (m->observable == GAP_OBS_TEMPERATURE) {
+            json_t *s = json_object(), *t = json_array(), *T = json_array();
+            for (size_t k = 0; k < m->n_points; k++) {
+                json_array_append_new(t, json_real(m->t_s[k]));
+                json_array_append_new(
+                    T, json_real(round(m->temperature_c[k] * 1e4) / 1e4));
+            }
+            json_object_set_new(s, "t_s", t);
+            json_object_set_new(s, "temperature_c", T);
+            json_object_set_new(o, "series", s);
+            json_object_set_new(o, "sigma_c", num(m->sigma_c));
+        } else {
+            json_object_set_new(o, "value", num(m->value));
+            json_object_set_new(o, "sigma", num(m->sigma));
+        }
+        if (m->observable == GAP_OBS_TEMPERATURE ||
+            m->observable == GAP_OBS_POWER_HEAT) {
+            json_t *c = json_object();
+            json_object_set_new(c, "mass_kg", json_real(m->coolant_mass_kg));
+            json_object_set_new(c, "cp_j_kg_k",
+                                json_real(m->coolant_cp_j_kg_k));
+            json_object_set_new(o, "coolant", c);
+            if (isfinite(m->ambient_c))
+                json_object_set_new(o, "ambient_c", json_real(m->ambient_c));
+        }
+        if (m->observable == GAP_OBS_POWER_HEAT) {
+            if (isfinite(m->start_c))
+                json_object_set_new(o, "start_c", json_real(m->start_c));
+            json_object_set_new(o, "window_s", json_real(m->window_s));
+        }
+        if (m->holdout != GAP_HOLDOUT_UNSET)
+            json_object_set_new(o, "holdout", json_boolean(m->holdout == 1));
+        json_array_append_new(arr, o);
+    }
+    json_object_set_new(root, "measurements", arr);
+    return root;
+}
+
+static json_t *slope(const struct gap_slope *s)
+{
+    json_t *o = json_object();
+    json_object_set_new(o, "slope", num(s->slope));
+    json_object_set_new(o, "stderr", num(s->stderr_));
+    return o;
+}
+
+json_t *gap_json_report_to(const struct gap_report *r)
+{
+    json_t *root = json_object(), *gap = json_object(), *per = json_array();
+    json_t *where = json_object(), *dep = json_object(), *cands = json_array();
+    json_t *hold = json_object(), *ids = json_array(), *hper = json_array();
+
+    json_object_set_new(gap, "rms_log", num(r->rms_log));
+    json_object_set_new(gap, "bias_log", num(r->bias_log));
+    json_object_set_new(gap, "significant", json_boolean(r->significant));
+    json_object_set_new(gap, "chi2", num(r->chi2));
+    json_object_set_new(gap, "dof", json_integer(r->dof));
+    json_object_set_new(gap, "p_value", num(r->p_value));
+    for (size_t i = 0; i < r->n; i++) {
+        const struct gap_meas_report *m = &r->per[i];
+        json_t *o = json_object();
+        json_object_set_new(o, "id", json_string(m->id));
+        json_object_set_new(o, "observable",
+                            json_string(gap_observable_name(m->observable)));
+        json_object_set_new(o, "measured", num(m->measured));
+        json_object_set_new(o, "simulated", num(m->simulated));
+        json_object_set_new(o, "log_ratio", num(m->log_ratio));
+        json_object_set_new(o, "sigma_log", num(m->sigma_log));
+        json_object_set_new(o, "error_log", num(m->error_log));
+        json_array_append_new(per, o);
+        if (m->holdout) {
+            json_t *h = json_object();
+            json_array_append_new(ids, json_string(m->id));
+            json_object_set_new(h, "id", json_string(m->id));
+            json_object_set_new(h, "before", num(m->holdout_before));
+            json_object_set_new(h, "after", num(m->holdout_after));
+            json_array_append_new(hper, h);
+        }
+    }
+    json_object_set_new(gap, "per_measurement", per);
+    json_object_set_new(root, "gap", gap);
+
+    json_object_set_new(dep, "speed_rpm", slope(&r->dep[GAP_DEP_SPEED]));
+    json_object_set_new(dep, "media_diameter_mm",
+                        slope(&r->dep[GAP_DEP_MEDIA]));
+    json_object_set_new(dep, "filling_ratio", slope(&r->dep[GAP_DEP_FILLING]));
+    json_object_set_new(where, "dependence", dep);
+    json_object_set_new(where, "location",
+                        json_string(gap_location_name(r->location)));
+    json_object_set_new(where, "summary", json_string(r->summary));
+    json_object_set_new(root, "where", where);
+
+    for (int k = 0; k < r->n_candidates; k++) {
+        const struct gap_candidate *c = &r->cand[k];
+        json_t *o = json_object(), *p = json_object(), *ps = json_object();
+        for (int j = 0; j < c->n_params; j++) {
+            const char *name = gap_effect_param_name(c->effect, j);
+            json_object_set_new(p, name, num(c->params[j]));
+            json_object_set_new(ps, name, num(c->param_stderr[j]));
+        }
+        json_object_set_new(o, "effect",
+                            json_string(gap_effect_name(c->effect)));
+        json_object_set_new(
+            o, "location",
+            json_string(gap_location_name(gap_effect_location(c->effect))));
+        json_object_set_new(o, "params", p);
+        json_object_set_new(o, "param_stderr", ps);
+        json_object_set_new(o, "train_rms_log", num(c->train_rms_log));
+        json_object_set_new(o, "holdout_rms_log", num(c->holdout_rms_log));
+        json_object_set_new(o, "holdout_chi2", num(c->holdout_chi2));
+        json_object_set_new(o, "score", num(c->score));
+        json_object_set_new(o, "lambda", num(c->lambda));
+        json_object_set_new(o, "identifiable", json_boolean(c->identifiable));
+        json_object_set_new(o, "note", json_string(c->note));
+        json_array_append_new(cands, o);
+    }
+    json_object_set_new(root, "candidates", cands);
+    json_object_set_new(
+        root, "cause",
+        json_string(r->cause >= 0 ? gap_effect_name((enum gap_effect)r->cause)
+                                  : "none"));
+    json_object_set_new(hold, "ids", ids);
+    json_object_set_new(
+        hold, "mode",
+        json_string(r->holdout_given ? "given" : "leave_one_group_out"));
+    json_object_set_new(hold, "folds", json_integer(r->n_folds));
+    json_object_set_new(hold, "rms_log_before", num(r->rms_before));
+    json_object_set_new(hold, "rms_log_after", num(r->rms_after));
+    json_object_set_new(hold, "shrink", num(r->shrink));
+    json_object_set_new(hold, "per_measurement", hper);
+    json_object_set_new(root, "holdout", hold);
+    return root;
+}
+
+json_t *gap_json_truth_to(enum gap_effect e, const double *params,
+                          uint64_t seed, const char *set_name)
+{
+    json_t *o = json_object(), *p = json_object();
+    for (int j = 0; j < gap_effect_n_params(e); j++)
+        json_object_set_new(p, gap_effect_param_name(e, j),
+                            json_real(params[j]));
+    json_object_set_new(o, "set", json_string(set_name));
+    json_object_set_new(o, "effect", json_string(gap_effect_name(e)));
+    json_object_set_new(o, "params", p);
+    json_object_set_new(o, "location",
+                        json_string(gap_location_name(gap_effect_location(e))));
+    json_object_set_new(o, "seed", json_integer((json_int_t)seed));
+    return o;
+}

@@ -1,1 +1,40 @@
-../cli/gap_json.h
+/*
+ * gap_json.h — experiment sets and gap reports as JSON (issue 5 formats).
+ *
+ * One implementation for both doors: this file belongs to the
+ * millsim_codec library (server/CMakeLists.txt) that the `millsim` command
+ * and millsimd both link, so the CLI and the daemon accept and reject the
+ * same sets with the same messages.
+ *
+ * Strict like codec.c: unknown keys, wrong types and non-finite numbers are
+ * errors naming the JSON path ("measurements[3].series.t_s[2]: expected a
+ * number"); conditions go through codec_spec_from_json() after the gap's
+ * own field "chambers" is taken out, so job-spec rules apply unchanged.
+ */
+#ifndef MILLSIM_GAP_JSON_H
+#define MILLSIM_GAP_JSON_H
+
+#include <jansson.h>
+
+#include "codec.h"
+#include "gap.h"
+
+/*
+ * Parse an experiment set. On success *out is initialised and owned by
+ * the caller (gap_set_cleanup) and has passed gap_set_validate(). Returns
+ * 0, or -1 with *err naming the field.
+ */
+int gap_json_set_from(const json_t *root, struct gap_set *out,
+                      struct codec_error *err);
+
+/* The set as JSON in the input format (new reference, NULL on ENOMEM). */
+json_t *gap_json_set_to(const struct gap_set *set);
+
+/* The report in the output format of issue 5 (new reference). */
+json_t *gap_json_report_to(const struct gap_report *rep);
+
+/* The virtual lab's truth record (new reference). */
+json_t *gap_json_truth_to(enum gap_effect e, const double *params,
+                          uint64_t seed, const char *set_name);
+
+#endif /* MILLSIM_GAP_JSON_H */

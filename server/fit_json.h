@@ -1,0 +1,37 @@
+/*
+ * fit_json.h — a fitted model equation (core/fit.h) as JSON, shared by
+ * `millsim fit --json` and the daemon's /v1/fits, so both doors print the
+ * same fit object and the daemon can rebuild a stored fit from it.
+ *
+ * The object: quantity, mill, equation, npoints, varied, k, ln_k,
+ * ln_k_stderr, exponents, stderr, r2, residual_stderr, dof, validity
+ * ({param: [min, max]}) and covariance (4 x 4, of ln k, a, b, c).
+ * Non-finite numbers are written as null. Residuals are per caller (the
+ * CLI labels them by file, the daemon by job id), so they are built with
+ * fit_json_residual() and added by the caller.
+ *
+ * Thread-safety: reentrant.
+ */
+#ifndef MILLSIM_FIT_JSON_H
+#define MILLSIM_FIT_JSON_H
+
+#include <jansson.h>
+
+#include "fit.h"
+
+/* The fit object without residuals (new reference, NULL on ENOMEM). */
+json_t *fit_json_to(const struct fit_result *f, const char *mill);
+
+/* One residual: speed_rpm, media_diameter_mm, filling_ratio, observed,
+ * predicted, ln_residual (new reference). */
+json_t *fit_json_residual(const struct fit_result *f,
+                          const struct fit_point *pt, double ln_residual);
+
+/*
+ * Rebuild a fit from an object written by fit_json_to() (other members
+ * are ignored). Returns 0 with *out written, or -1 when a member needed to
+ * evaluate the fit is missing or malformed (*out untouched).
+ */
+int fit_json_from(const json_t *o, struct fit_result *out);
+
+#endif /* MILLSIM_FIT_JSON_H */
