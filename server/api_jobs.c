@@ -404,6 +404,8 @@ static const struct route api_jobs_routes[] = {
     {"GET", "/v1/jobs/{id}/spectrum", api_jobs_spectrum, 0},
 };
 
-const struct route_module api_jobs = {"jobs", api_jobs_routes,
-                                      sizeof api_jobs_routes /
-                                          sizeof api_jobs_routes[0]};
+const struct route_module api_jobs = {
+    .name = "jobs",
+    .routes = api_jobs_routes,
+    .count = sizeof api_jobs_routes / sizeof api_jobs_routes[0],
+};

@@ -15,10 +15,13 @@
  * only turns HTTP into those calls and stores what they return.
  *
  * Hot path and caching: every stored fit lives in an in-memory table
- * (fit_cache), loaded from the fits table on the first request that needs
- * it and appended to when a fit is created, so /v1/predict reads no SQL.
- * Readers take a read lock; only creation and the first load write. Fits
- * are immutable, so a cached entry never goes stale.
+ * (fit_cache), loaded from the fits table when the daemon starts (the
+ * module's start hook, before HTTP serves) and appended to when a fit is
+ * created, so /v1/predict reads no SQL. Readers take a read lock; only
+ * creation writes. Fits are immutable, so a cached entry never goes stale.
+ * (Should an append fail for memory, the table is marked unloaded and the
+ * next request reloads it from SQL: cache_load is one atomic read when
+ * loaded.)
  *
  * Transfers store their request, the predicted settings and the job ids;
  * confirmed values are read from the jobs on every GET.
@@ -38,6 +41,7 @@
 #include "fit_json.h"
 #include "http.h"
 #include "jobs.h"
+#include "log.h"
 #include "models.h"
 #include "router.h"
 #include "store.h"
@@ -147,6 +151,32 @@ out:
     store_release(app->store, c);
     pthread_mutex_unlock(&fit_cache.load_mu);
     return rc;
+}
+
+/* Start hook: every stored fit into memory before HTTP serves. */
+static int models_start(struct app *app, char *err, size_t errlen)
+{
+    if (cache_load(app) != 0) {
+        snprintf(err, errlen, "cannot load the stored fits");
+        return -1;
+    }
+    pthread_rwlock_rdlock(&fit_cache.lock);
+    log_msg(LOG_INFO, "fits", "%zu stored fit(s) loaded", fit_cache.n);
+    pthread_rwlock_unlock(&fit_cache.lock);
+    return 0;
+}
+
+/* Stop hook (HTTP has stopped): free the table. */
+static void models_stop(void)
+{
+    pthread_rwlock_wrlock(&fit_cache.lock);
+    for (size_t i = 0; i < fit_cache.n; i++)
+        free(fit_cache.v[i].body);
+    free(fit_cache.v);
+    fit_cache.v = NULL;
+    fit_cache.n = fit_cache.cap = 0;
+    atomic_store(&fit_cache.loaded, 0);
+    pthread_rwlock_unlock(&fit_cache.lock);
 }
 
 /* Newest fit per quantity of a mill into fits[] (copies, lock held
@@ -1370,5 +1400,10 @@ static const struct route routes[] = {
     {"GET", "/v1/transfer/{id}", api_transfer_get, 0},
 };
 
-const struct route_module api_models = {"models", routes,
-                                        sizeof routes / sizeof routes[0]};
+const struct route_module api_models = {
+    .name = "models",
+    .routes = routes,
+    .count = sizeof routes / sizeof routes[0],
+    .start = models_start,
+    .stop = models_stop,
+};

@@ -300,6 +300,8 @@ static const struct route api_sweeps_routes[] = {
     {"GET", "/v1/sweeps/{id}", sweeps_get, 0},
 };
 
-const struct route_module api_sweeps = {"sweeps", api_sweeps_routes,
-                                        sizeof api_sweeps_routes /
-                                            sizeof api_sweeps_routes[0]};
+const struct route_module api_sweeps = {
+    .name = "sweeps",
+    .routes = api_sweeps_routes,
+    .count = sizeof api_sweeps_routes / sizeof api_sweeps_routes[0],
+};

@@ -72,6 +72,8 @@ static const struct route api_system_routes[] = {
     {"GET", "/openapi.json", system_openapi, 0},
 };
 
-const struct route_module api_system = {"system", api_system_routes,
-                                        sizeof api_system_routes /
-                                            sizeof api_system_routes[0]};
+const struct route_module api_system = {
+    .name = "system",
+    .routes = api_system_routes,
+    .count = sizeof api_system_routes / sizeof api_system_routes[0],
+};

@@ -6,7 +6,8 @@
  *      thread inherits the mask and only main's sigwait() sees them;
  *   2. config, log, json_object_seed(0) (before threads, as jansson asks);
  *   3. store: migrations, then recovery (running -> queued) before any
- *      worker can claim;
+ *      worker can claim; then the API modules' start hooks (the fits
+ *      table into memory), so the first request finds it loaded;
  *   4. workers, then HTTP; the bound port is printed and written to
  *      --port-file only once requests can be served;
  *   5. on SIGTERM/SIGINT: draining (writes 503), stop accepting, wait for
@@ -183,6 +184,11 @@ int main(int argc, char **argv)
     store_release(store, c);
     metrics_jobs_recovered(requeued);
 
+    if (router_start(&app, err, sizeof err) != 0) {
+        log_msg(LOG_ERROR, "startup", "%s", err);
+        store_close(store);
+        return 1;
+    }
     if (workers_start(store, &cfg, &workers) != 0) {
         log_msg(LOG_ERROR, "startup", "cannot start workers");
         store_close(store);
@@ -230,6 +236,7 @@ int main(int argc, char **argv)
     }
     http_stop(http);
     workers_stop(workers);
+    router_stop();
     store_close(store);
     jobs_cache_clear();
     log_msg(LOG_INFO, "shutdown", "clean exit");

@@ -9,7 +9,12 @@
  *            {"GET", "/v1/fits/{id}", fits_get, 0},
  *        };
  *        const struct route_module api_fits = {
- *            "fits", routes, sizeof routes / sizeof routes[0]};
+ *            .name = "fits",
+ *            .routes = routes,
+ *            .count = sizeof routes / sizeof routes[0],
+ *            .start = fits_start, // optional: load state before serving
+ *            .stop = fits_stop,   // optional: free it at shutdown
+ *        };
  *
  *   2. Add one line, X(api_fits), to ROUTER_MODULES below.
  *
@@ -72,6 +77,31 @@ int router_init(void)
         }
     }
     return 0;
+}
+
+int router_start(struct app *app, char *err, size_t errlen)
+{
+    char why[256];
+
+    for (size_t m = 0; m < sizeof router_modules / sizeof router_modules[0];
+         m++) {
+        if (router_modules[m]->start == NULL)
+            continue;
+        why[0] = '\0';
+        if (router_modules[m]->start(app, why, sizeof why) != 0) {
+            snprintf(err, errlen, "module %s: %s", router_modules[m]->name,
+                     why[0] ? why : "start failed");
+            return -1;
+        }
+    }
+    return 0;
+}
+
+void router_stop(void)
+{
+    for (size_t m = sizeof router_modules / sizeof router_modules[0]; m-- > 0;)
+        if (router_modules[m]->stop != NULL)
+            router_modules[m]->stop();
 }
 
 size_t router_count(void)

@@ -25,11 +25,20 @@ struct route {
     unsigned flags; /* enum route_flags */
 };
 
-/* What an api_xxx.c file exports: its routes. */
+struct app;
+
+/* What an api_xxx.c file exports: its routes and, optionally, hooks. */
 struct route_module {
     const char *name;
     const struct route *routes;
     size_t count;
+    /* Called once by router_start(), after the store is open and
+     * recovered and before HTTP serves (e.g. to load a table into memory);
+     * 0, or -1 with a one-line reason in err, which stops the start. */
+    int (*start)(struct app *app, char *err, size_t errlen);
+    /* Called once by router_stop() after HTTP has stopped (free what start
+     * and the handlers kept). */
+    void (*stop)(void);
 };
 
 #define ROUTE_PARAMS_MAX 4
@@ -51,6 +60,12 @@ enum router_result {
 
 /* Build the flat table from the registered modules (once, at start). */
 int router_init(void);
+
+/* Run every module's start hook in table order; 0, or -1 with err
+ * naming the module. router_stop runs the stop hooks in reverse order.
+ * Both from main's thread only. */
+int router_start(struct app *app, char *err, size_t errlen);
+void router_stop(void);
 
 /* Match a request; m->allow is filled for ROUTER_OK and 405 alike. */
 enum router_result router_match(const char *method, const char *path,
