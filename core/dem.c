@@ -70,6 +70,21 @@ struct pair {
     double diss;
 };
 
+/* What a pair contact does to its partner j, written by the thread that
+ * owns i and gathered by the thread that owns j (parallel runs only). */
+struct pair_out {
+    double f[3];
+    double t[3];
+};
+
+/* Per-thread scalars, padded to their own cache lines (false sharing). */
+#define PAD 8 /* doubles / ints per 64-byte line */
+
+struct tally_slot {
+    struct dem_tally t;
+    char pad[64];
+};
+
 struct wslot {
     int active;
     double xi[3];
@@ -114,10 +129,13 @@ struct dem {
     long cap_tmp;
 
     int threads;
-    int *need_t;             /* per-thread "rebuild needed" flags */
-    double *fbuf;            /* per-thread force + torque buffers, 6 n each */
-    double *uel_t;           /* per-thread elastic energy */
-    struct dem_tally *tally; /* per thread */
+    int *need_t;         /* per-thread "rebuild needed" flags */
+    struct pair_out *po; /* parallel: per-entry partner forces, cap_po */
+    long cap_po;
+    int *rstart, *rlist;      /* parallel: entries whose partner is j */
+    long cap_rlist;           /* per-thread force + torque buffers, 6 n each */
+    double *uel_t;            /* per-thread elastic energy */
+    struct tally_slot *tally; /* per thread */
     double elastic;
     double skin;
     long rebuilds;
@@ -175,7 +193,9 @@ void dem_free(struct dem *d)
     free(d->cell_start);
     free(d->cell_next);
     free(d->cell_of);
-    free(d->fbuf);
+    free(d->po);
+    free(d->rstart);
+    free(d->rlist);
     free(d->uel_t);
     free(d->need_t);
     free(d->perm);
@@ -246,8 +266,8 @@ struct dem *dem_new(const struct dem_params *p, int n, const double *xyz)
     d->cell_next = xcalloc((size_t)n, sizeof(int));
     d->cell_of = xcalloc((size_t)n, sizeof(int));
     d->tally = xcalloc((size_t)d->threads, sizeof *d->tally);
-    d->uel_t = xcalloc((size_t)d->threads, sizeof(double));
-    d->need_t = xcalloc((size_t)d->threads, sizeof(int));
+    d->uel_t = xcalloc((size_t)d->threads * PAD, sizeof(double));
+    d->need_t = xcalloc((size_t)d->threads * PAD, sizeof(int));
     if (p->reorder) {
         d->perm = xcalloc((size_t)n, sizeof(int));
         d->inv = xcalloc((size_t)n, sizeof(int));
@@ -261,11 +281,11 @@ struct dem *dem_new(const struct dem_params *p, int n, const double *xyz)
         }
     }
     if (d->threads > 1)
-        d->fbuf = xcalloc((size_t)d->threads * 2 * n3, sizeof(double));
+        d->rstart = xcalloc((size_t)n + 1, sizeof(int));
     if (!d->x || !d->v || !d->w || !d->f || !d->tq || !d->fo || !d->tqo ||
         !d->ve || !d->we || !d->xj || !d->xb || !d->ws || !d->nstart ||
         !d->nstart_new || !d->cell_next || !d->cell_of || !d->tally ||
-        !d->uel_t || !d->need_t || (d->threads > 1 && !d->fbuf)) {
+        !d->uel_t || !d->need_t || (d->threads > 1 && !d->rstart)) {
         dem_free(d);
         return NULL;
     }
@@ -340,7 +360,7 @@ void dem_take_tally(struct dem *d, struct dem_tally *out)
 {
     memset(out, 0, sizeof *out);
     for (int t = 0; t < d->threads; t++) {
-        struct dem_tally *s = &d->tally[t];
+        struct dem_tally *s = &d->tally[t].t;
         for (int k = 0; k < 2; k++) {
             out->events[k] += s->events[k];
             out->se_sum[k] += s->se_sum[k];
@@ -565,6 +585,42 @@ static ms_err reorder(struct dem *d, size_t ncell)
     return MS_OK;
 }
 
+/* Parallel runs: for every medium j the list entries whose partner it is
+ * (CSR, in entry order), and room for one pair_out per entry. */
+static ms_err build_reverse(struct dem *d)
+{
+    const int n = d->n;
+    const long np = d->npairs;
+    if (np > d->cap_po) {
+        long cap = d->cap_po ? d->cap_po : 1024;
+        while (cap < np)
+            cap *= 2;
+        struct pair_out *po = realloc(d->po, (size_t)cap * sizeof *po);
+        int *rl = realloc(d->rlist, (size_t)cap * sizeof *rl);
+        if (po)
+            d->po = po;
+        if (rl)
+            d->rlist = rl;
+        if (!po || !rl)
+            return MS_ENOMEM;
+        d->cap_po = cap;
+    }
+    int *rs = d->rstart;
+    memset(rs, 0, ((size_t)n + 1) * sizeof *rs);
+    for (long e = 0; e < np; e++)
+        rs[d->pairs[e].j + 1]++;
+    for (int j = 0; j < n; j++)
+        rs[j + 1] += rs[j];
+    /* fill with a cursor per row: perm is free scratch only with reorder,
+     * so use the cell_next array (rebuilt at every rebuild anyway) */
+    int *cur = d->cell_next;
+    for (int j = 0; j < n; j++)
+        cur[j] = rs[j];
+    for (long e = 0; e < np; e++)
+        d->rlist[cur[d->pairs[e].j]++] = (int)e;
+    return MS_OK;
+}
+
 static ms_err rebuild(struct dem *d)
 {
     const int n = d->n;
@@ -667,6 +723,8 @@ static ms_err rebuild(struct dem *d)
     d->nstart_new = ts;
     d->npairs = np;
     memcpy(d->xb, d->xj, 3 * (size_t)n * sizeof(double));
+    if (d->threads > 1)
+        return build_reverse(d);
     return MS_OK;
 }
 
@@ -861,8 +919,14 @@ static inline void wall_contact(const struct dem *d, int i, int s, double gap,
     *uel += o.uel;
 }
 
+/*
+ * Forces of media i0..i1-1: their wall contacts and their rows of the half
+ * list. Forces on i go to f/tq. The partner j's share goes to f/tq too when
+ * po is NULL (serial), or into po[entry] for j's owner to gather.
+ */
 static void force_range(struct dem *d, int i0, int i1, double *f, double *tq,
-                        struct dem_tally *ta, double *uel_out)
+                        struct pair_out *po, struct dem_tally *ta,
+                        double *uel_out)
 {
     const double r = d->r, two_r = 2.0 * r, tr2 = two_r * two_r;
     const double rstar = 0.5 * r, mstar = 0.5 * d->m;
@@ -923,13 +987,22 @@ static void force_range(struct dem *d, int i0, int i1, double *f, double *tq,
                             o.f[2] + o.fn * n[2]};
             double tc[3];
             vcross(arm, ft, tc);
-            double *fi = &f[3 * i], *fj = &f[3 * j];
-            double *ti = &tq[3 * i], *tj = &tq[3 * j];
+            double *fi = &f[3 * i], *ti = &tq[3 * i];
             for (int k = 0; k < 3; k++) {
                 fi[k] += o.f[k];
-                fj[k] -= o.f[k];
                 ti[k] += tc[k] + o.troll[k];
-                tj[k] += tc[k] - o.troll[k];
+            }
+            if (po) {
+                for (int k = 0; k < 3; k++) {
+                    po[e].f[k] = -o.f[k];
+                    po[e].t[k] = tc[k] - o.troll[k];
+                }
+            } else {
+                double *fj = &f[3 * j], *tj = &tq[3 * j];
+                for (int k = 0; k < 3; k++) {
+                    fj[k] -= o.f[k];
+                    tj[k] += tc[k] - o.troll[k];
+                }
             }
             if (d->measuring)
                 ta->dissipated_j += o.diss;
@@ -962,11 +1035,11 @@ static void force_pass(struct dem *d)
     memset(d->f, 0, n3 * sizeof(double));
     memset(d->tq, 0, n3 * sizeof(double));
     for (int t = 0; t < d->threads; t++)
-        d->uel_t[t] = 0.0;
-    force_range(d, 0, n, d->f, d->tq, &d->tally[0], &d->uel_t[0]);
+        d->uel_t[t * PAD] = 0.0;
+    force_range(d, 0, n, d->f, d->tq, NULL, &d->tally[0].t, &d->uel_t[0]);
     double uel = 0.0;
     for (int t = 0; t < d->threads; t++)
-        uel += d->uel_t[t];
+        uel += d->uel_t[t * PAD];
     d->elastic = uel;
     const double mg[3] = {d->m * d->p.gravity[0], d->m * d->p.gravity[1],
                           d->m * d->p.gravity[2]};
@@ -1006,20 +1079,20 @@ ms_err dem_prime(struct dem *d)
 /*
  * The step loop with T > 1 threads, inside one parallel region so that a
  * step costs two barriers, not a fork and join. Each thread owns a fixed
- * contiguous range of media for the integration (kick, drift, jar
- * coordinates, displacement check, force reduction) and a fixed set of
- * chunks for the force loop (static schedule), so the result depends on T
- * but not on timing.
- *   A: kick (second half of step s-1 + first half of s), drift, jar frame
- *      and displacement of own media; velocity estimate for the forces
- *   -- barrier; rebuild by one thread if any medium moved too far
- *   B: force loop into the thread's own buffers      -- barrier
- *   C: sum the buffers for own media, add gravity (then A of s+1)
+ * contiguous range of media. A pair's force is computed once, by the owner
+ * of i (the lower index); i's share is added at once, j's share is left in
+ * the entry's pair_out and gathered by j's owner through the reverse list.
+ * Nothing is reduced over per-thread buffers, so the only memory crossing
+ * between cores is that of pairs straddling two ranges. The summation
+ * order is fixed by the list, so a run is reproducible for a given T.
+ *   B1: forces of own media (walls, own rows)                  -- barrier
+ *   B2: gather partner forces of own media, gravity, kick, drift, jar
+ *       frame and displacement of own media                     -- barrier
+ *   rebuild by one thread if any medium moved too far
  */
 static ms_err step_parallel(struct dem *d, long nsteps)
 {
     const int n = d->n, nt = d->threads;
-    const size_t n3 = 3 * (size_t)n;
     const double dt = d->p.dt, h = 0.5 * dt;
     const double hm = h / d->m, hi = h / d->inertia;
     const double lim = 0.25 * d->skin * d->skin;
@@ -1031,12 +1104,13 @@ static ms_err step_parallel(struct dem *d, long nsteps)
 #pragma omp parallel num_threads(nt)
     {
         const int tid = omp_get_thread_num();
-        const size_t a = 3 * (size_t)((long)n * tid / nt);
-        const size_t b = 3 * (size_t)((long)n * (tid + 1) / nt);
-        double *fb = d->fbuf + (size_t)tid * 2 * n3, *tb = fb + n3;
+        const int ia = (int)((long)n * tid / nt);
+        const int ib = (int)((long)n * (tid + 1) / nt);
+        const size_t a = 3 * (size_t)ia, b = 3 * (size_t)ib;
         struct mill_pose pose;
         for (long s = 0; s < nsteps; s++) {
-            /* A */
+            /* first half kick and drift of own media (forces of the last
+             * step are complete for them) */
             double t = t0 + (double)(s + 1) * dt;
             if (d->p.pose)
                 d->p.pose(d->p.pose_ctx, t - d->t_motion, &pose);
@@ -1060,7 +1134,7 @@ static ms_err step_parallel(struct dem *d, long nsteps)
                 if (!(u * u + v * v + e * e <= lim))
                     need = 1;
             }
-            d->need_t[tid] = need;
+            d->need_t[tid * PAD] = need;
             if (tid == 0) {
                 d->t = t;
                 d->pose = pose;
@@ -1068,7 +1142,7 @@ static ms_err step_parallel(struct dem *d, long nsteps)
 #pragma omp barrier
             int any = 0;
             for (int q = 0; q < nt; q++)
-                any |= d->need_t[q];
+                any |= d->need_t[q * PAD];
             if (any) {
 #pragma omp single
                 err = rebuild(d);
@@ -1076,31 +1150,30 @@ static ms_err step_parallel(struct dem *d, long nsteps)
                 if (err != MS_OK)
                     break;
             }
-            /* B */
-            memset(fb, 0, 2 * n3 * sizeof(double));
-            double uel = 0.0, u;
-            const int chunk = 8;
-#pragma omp for schedule(static)
-            for (int c = 0; c < (n + chunk - 1) / chunk; c++) {
-                int i0 = c * chunk, i1 = i0 + chunk < n ? i0 + chunk : n;
-                force_range(d, i0, i1, fb, tb, &d->tally[tid], &u);
-                uel += u;
-            }
-            d->uel_t[tid] = uel;
-            /* C */
-            for (size_t k = a; k < b; k++) {
-                double sf = mg[k % 3], st = 0.0;
-                for (int q = 0; q < nt; q++) {
-                    sf += d->fbuf[(size_t)q * 2 * n3 + k];
-                    st += d->fbuf[(size_t)q * 2 * n3 + n3 + k];
+            /* B1 */
+            memset(&d->f[a], 0, (b - a) * sizeof(double));
+            memset(&d->tq[a], 0, (b - a) * sizeof(double));
+            force_range(d, ia, ib, d->f, d->tq, d->po, &d->tally[tid].t,
+                        &d->uel_t[tid * PAD]);
+#pragma omp barrier
+            /* B2: gather, gravity, second half kick */
+            for (int j = ia; j < ib; j++) {
+                double *fj = &d->f[3 * j], *tj = &d->tq[3 * j];
+                for (int r = d->rstart[j]; r < d->rstart[j + 1]; r++) {
+                    int e = d->rlist[r];
+                    if (!d->pairs[e].active)
+                        continue;
+                    const struct pair_out *o = &d->po[e];
+                    for (int k = 0; k < 3; k++) {
+                        fj[k] += o->f[k];
+                        tj[k] += o->t[k];
+                    }
                 }
-                d->f[k] = sf;
-                d->tq[k] = st;
-            }
-            /* second half kick; A of the next step adds the first half */
-            for (size_t k = a; k < b; k++) {
-                d->v[k] += d->f[k] * hm;
-                d->w[k] += d->tq[k] * hi;
+                for (int k = 0; k < 3; k++) {
+                    fj[k] += mg[k];
+                    d->v[3 * j + k] += fj[k] * hm;
+                    d->w[3 * j + k] += tj[k] * hi;
+                }
             }
         }
     }
@@ -1108,7 +1181,7 @@ static ms_err step_parallel(struct dem *d, long nsteps)
         return err;
     double uel = 0.0;
     for (int q = 0; q < nt; q++)
-        uel += d->uel_t[q];
+        uel += d->uel_t[q * PAD];
     d->elastic = uel;
     return MS_OK;
 }
