@@ -28,8 +28,8 @@
 #define CLI_COMMANDS(X)                                                        \
     X("run", cli_cmd_run, "run one simulation and print its result")           \
     X("bench", cli_cmd_bench, "measure DEM throughput (particle-steps/s)")     \
-    X("fit", cli_cmd_fit, "fit model equations (Eqs. 12-19) to results")     \
-    X("diagnose", cli_cmd_diagnose, "sim-to-real gap of an experiment set")   \
+    X("fit", cli_cmd_fit, "fit model equations (Eqs. 12-19) to results")       \
+    X("diagnose", cli_cmd_diagnose, "sim-to-real gap of an experiment set")    \
     X("virtual-lab", cli_cmd_virtual_lab,                                      \
       "make an experiment set with a hidden effect")
 
