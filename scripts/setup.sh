@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PACKAGES=(build-essential cmake pkg-config libmicrohttpd-dev libjansson-dev
-          libsqlite3-dev libssl-dev python3 curl sqlite3)
+          libsqlite3-dev libssl-dev python3 curl sqlite3 clang-format)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" \
