@@ -209,7 +209,8 @@ static int cache_get(int64_t id, struct fit_entry *out, char **out_body)
     for (size_t i = 0; i < fit_cache.n; i++)
         if (fit_cache.v[i].id == id) {
             *out = fit_cache.v[i];
-            *out_body = out_body ? strdup(fit_cache.v[i].body) : NULL;
+            if (out_body != NULL) /* NULL: the caller wants the fit only */
+                *out_body = strdup(fit_cache.v[i].body);
             found = 1;
             break;
         }
