@@ -100,6 +100,11 @@ static const struct {
     {"shutting-down", "Service shutting down"},
     {"busy", "Database busy"},
     {"internal", "Internal error"},
+    {"no-model", "No model for the request"},
+    {"no-points", "Nothing to fit"},
+    {"fit-failed", "The fit failed"},
+    {"no-setting", "No setting meets the request"},
+    {"invalid-plan", "The DEM runs cannot be planned"},
 };
 
 /* ------------------------------------------------------------ accessors */

@@ -45,7 +45,8 @@
     X(api_system)                                                              \
     X(api_jobs)                                                                \
     X(api_sweeps)                                                              \
-    X(api_models)
+    X(api_models)                                                              \
+    X(api_gap)
 
 #define X(m) extern const struct route_module m;
 ROUTER_MODULES(X)
