@@ -158,7 +158,10 @@ int cli_cmd_diagnose(int argc, char **argv)
                    "Sim-to-real gap of an experiment set (issue 5 format): "
                    "where it lies,\nwhich unmodelled effect causes it, how "
                    "far it shrinks on held-out data.\nRuns the DEM jobs the "
-                   "diagnosis needs (the window flags set their\nwindows).\n");
+                   "diagnosis needs (the window flags set their\nwindows; "
+                   "every run warms up >= 5 revolutions at filling 0.1,\n"
+                   "fewer for fuller jars, and measures >= 24 media-seconds)."
+                   "\n");
             return CLI_EXIT_OK;
         }
         if ((r = window_flag(&a, &w, &handled)) != 0)

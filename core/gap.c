@@ -190,6 +190,15 @@ void gap_opts_defaults(struct gap_opts *o)
     o->settle_s = NAN;
     o->warmup_s = NAN;
     o->measure_s = NAN;
+    /* Measured on the Emax DEM (docs/gap.md, "Windows"): at filling 0.1
+     * and 600 rpm a window that starts one revolution after start-up
+     * sees a collision frequency 40 % below the steady value, which the
+     * window reaches after 5 revolutions of warm-up; at fillings of 0.2
+     * to 0.3 the start-up transient is over within 1-3 revolutions. A
+     * 0.4 s window of 14 media still scatters 6-9 %; with 56 and more,
+     * 1.5-2 %. */
+    o->warmup_rev = 5.0;
+    o->measure_media_s = 24.0;
     o->sim_rel_floor = 0.01;
 }
 
@@ -214,6 +223,19 @@ static ms_err condition_spec(const struct gap_measurement *m,
         out->time.warmup_s = o->warmup_s;
     if (isfinite(o->measure_s))
         out->time.measure_s = o->measure_s;
+    ms_err err = ms_spec_resolve(out, msg, msglen); /* media_count */
+    if (err != MS_OK)
+        return err;
+    if (o->warmup_rev > 0.0 && out->speed_rpm > 0.0) {
+        double rev = o->warmup_rev;
+        if (isfinite(out->filling_ratio) && out->filling_ratio > 0.1)
+            rev *= 0.1 / out->filling_ratio;
+        out->time.warmup_s =
+            fmax(out->time.warmup_s, rev * 60.0 / out->speed_rpm);
+    }
+    if (o->measure_media_s > 0.0 && out->media_count > 0)
+        out->time.measure_s =
+            fmax(out->time.measure_s, o->measure_media_s / out->media_count);
     return ms_spec_resolve(out, msg, msglen);
 }
 

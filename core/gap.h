@@ -146,13 +146,22 @@ struct gap_opts {
     int n_restitution;
     /* Windows of every planned run; NAN keeps the set's own. */
     double settle_s, warmup_s, measure_s;
+    /* Floors on them, applied after the above (0 = none): a warm-up of at
+     * least warmup_rev revolutions of the mill at filling <= 0.1, and
+     * warmup_rev x 0.1 / filling above (a sparse charge takes a few
+     * revolutions to reach its steady motion, a dense one less); and a
+     * measuring window of at least measure_media_s / media_count seconds
+     * (few media are cheap per simulated second and noisy per second). */
+    double warmup_rev;
+    double measure_media_s;
     /* Relative floor on the simulation's standard error (short windows'
      * batch means are optimistic). */
     double sim_rel_floor;
 };
 
 /* Defaults: friction {0.25, 0.40}, restitution {0.20, 0.33}, windows
- * kept, floor 0.01. */
+ * kept but warm-up >= 5 revolutions (filling <= 0.1) and window >= 24
+ * media-seconds, floor 0.01. */
 void gap_opts_defaults(struct gap_opts *opts);
 
 /*
@@ -314,7 +323,9 @@ unsigned gap_vlab_default_observables(enum gap_effect e);
 /*
  * The DEM runs of the hidden reality: one per condition of the design, at
  * the effect's friction or restitution when it is a DEM effect, with seed
- * `seed` (so the reality is another DEM realisation than the diagnosis').
+ * `seed` (so the reality is another DEM realisation than the diagnosis')
+ * and the floors of gap_opts_defaults() on its windows, the window's at
+ * twice the media-seconds (the lab averages longer than the search).
  */
 MS_MUST_CHECK ms_err gap_vlab_plan(const struct gap_set *design,
                                    enum gap_effect effect, const double *params,
