@@ -8,14 +8,16 @@ add_test(NAME gap_method COMMAND test_gap_method)
 set_tests_properties(gap_method PROPERTIES LABELS "gap;core" TIMEOUT 120)
 
 # test_gap_dem: virtual-lab sets from the real DEM, one CTest per case.
-# The fixture runs every DEM job of every case once into a cache file in
-# the build directory (shared realities and plans are run once); the cases
-# only read it. Sanitizer builds (MS_SANITIZE, ~3x slower DEM) get the
-# reduced list (drive losses and noise alone).
+# Two fixtures run every DEM job of every case once into two cache files
+# in the build directory (shared realities and plans are run once; the
+# jobs are split by estimated cost, so ctest -j2 keeps both cores busy);
+# the cases only read them. Sanitizer builds (MS_SANITIZE, ~3x slower DEM)
+# get the reduced list (drive losses and noise alone).
 add_executable(test_gap_dem test_gap_dem.c)
 target_include_directories(test_gap_dem PRIVATE ${PROJECT_SOURCE_DIR}/core)
 target_link_libraries(test_gap_dem PRIVATE millsim_core ms_check)
-set(MS_GAP_CACHE ${CMAKE_CURRENT_BINARY_DIR}/gap_dem_cache.txt)
+set(MS_GAP_CACHE ${CMAKE_CURRENT_BINARY_DIR}/gap_dem_cache)
+set(MS_GAP_PARTS 2)
 if(MS_SANITIZE)
   set(MS_GAP_REDUCED reduced)
   set(MS_GAP_CASES drive_losses noise_only)
@@ -24,19 +26,24 @@ else()
   set(MS_GAP_CASES drive_losses calorimetry_heat_loss coolant_pump_heat
       friction_mismatch powder_damping powder_damping_power_only noise_only)
 endif()
-add_test(NAME gap_dem_cache
-         COMMAND test_gap_dem fill ${MS_GAP_CACHE} ${MS_GAP_REDUCED})
-set_tests_properties(gap_dem_cache PROPERTIES FIXTURES_SETUP gap_dem
-                     LABELS "gap;dem" TIMEOUT 900)
+math(EXPR MS_GAP_LAST "${MS_GAP_PARTS} - 1")
+foreach(part RANGE ${MS_GAP_LAST})
+  add_test(NAME gap_dem_cache_${part}
+           COMMAND test_gap_dem fill ${MS_GAP_CACHE} ${part} ${MS_GAP_PARTS}
+                   ${MS_GAP_REDUCED})
+  set_tests_properties(gap_dem_cache_${part} PROPERTIES
+                       FIXTURES_SETUP gap_dem LABELS "gap;dem" TIMEOUT 900)
+endforeach()
 foreach(c ${MS_GAP_CASES})
   add_test(NAME gap_dem_${c} COMMAND test_gap_dem check ${MS_GAP_CACHE} ${c})
   set_tests_properties(gap_dem_${c} PROPERTIES FIXTURES_REQUIRED gap_dem
                        LABELS "gap;dem" TIMEOUT 120)
 endforeach()
-# Known open (docs/gap.md, "Limits"): with 0.4 s windows the DEM's own
-# collision-frequency scatter (+-13 % at filling 0.1) leaves restitution
-# 0.47 -> 0.25 named and placed but shrunk only 58 % (< 70 %); it needs
-# ~1 s windows. Shown as "Not Run (Disabled)" rather than hidden.
+# Known open (docs/gap.md, "Limits"): restitution 0.47 -> 0.25 is named
+# and placed but shrunk only 67 % (< 70 %): what is left after the fit is
+# the DEM's own collision-frequency scatter (3-5 % per 0.4-0.8 s run, in
+# the reality and in the re-runs) and the power meter's 2 %. Shown as
+# "Not Run (Disabled)" rather than hidden.
 if(TEST gap_dem_powder_damping)
   set_tests_properties(gap_dem_powder_damping PROPERTIES DISABLED TRUE)
 endif()

@@ -3,15 +3,17 @@
  *
  * Every case is a virtual-lab set (12 Emax conditions, one hidden effect,
  * instrument noise) diagnosed without its truth. The DEM runs of all cases
- * (the realities and the diagnosis plans) are shared through one cache
- * file, filled once by the CTest fixture:
+ * (the realities and the diagnosis plans) are shared through a cache,
+ * filled once by the CTest fixtures, one process per part file:
  *
- *     test_gap_dem fill CACHE [reduced]    run whatever the cache lacks
- *     test_gap_dem check CACHE CASE        diagnose one case from the cache
+ *     test_gap_dem fill PREFIX PART NPARTS [reduced]
+ *                  run this part's share of what PREFIX.* lacks
+ *     test_gap_dem check PREFIX CASE   diagnose one case from PREFIX.*
  *
  * `check` never runs the DEM: a missing entry is a test failure, so the
- * fixture's cost is paid once. `reduced` (sanitizer builds) plans only the
- * cases marked so.
+ * fixtures' cost is paid once. The jobs are split between the parts by
+ * estimated cost, so `ctest -j2` runs two equal halves on two cores.
+ * `reduced` (sanitizer builds) plans only the cases marked so.
  *
  * Cache lines: "<spec key> <P_drive> <se> <CF> <se>"; the key prints every
  * field of the resolved spec with %.17g, so equal specs share one entry.
@@ -24,8 +26,11 @@
 #include "check.h"
 #include "gap.h"
 
-/* Short windows: 0.02 s settling, 0.1 s warm-up, 0.4 s measured. */
-static const struct ms_time dem_time = {0.02, 0.1, 0.4, 0.2};
+/* Short windows: 0.02 s settling, 0.1 s warm-up, 0.8 s measured for the
+ * reality (the lab), 0.4 s for the diagnosis' runs; gap_opts lengthens
+ * the warm-up of sparse charges and the window of few media. */
+static const struct ms_time dem_time = {0.02, 0.1, 0.8, 0.2};
+#define DIAG_MEASURE_S 0.4
 
 struct tcase {
     const char *name;
@@ -97,8 +102,9 @@ static const struct tcase cases[] = {
      1},
 };
 
-#define NCASES    (sizeof cases / sizeof cases[0])
-#define VLAB_SEED 11
+#define NCASES          (sizeof cases / sizeof cases[0])
+#define VLAB_SEED       11
+#define CACHE_PARTS_MAX 8 /* part files PREFIX.0 ... */
 
 /* ------------------------------------------------------------ cache */
 
@@ -206,6 +212,7 @@ static int case_plans(const struct tcase *t, struct gap_set *design,
 
     case_params(t, p);
     gap_opts_defaults(o);
+    o->measure_s = DIAG_MEASURE_S;
     if (gap_vlab_design(design, obs, &dem_time, msg, sizeof msg) != MS_OK ||
         gap_vlab_plan(design, t->effect, p, VLAB_SEED, truth, msg,
                       sizeof msg) != MS_OK ||
@@ -216,19 +223,47 @@ static int case_plans(const struct tcase *t, struct gap_set *design,
     return 0;
 }
 
-static int fill(const char *path, int reduced)
+/* Load every part file PREFIX.0, PREFIX.1, ... that exists. */
+static void cache_load_parts(struct cache *c, const char *prefix)
+{
+    char path[1024];
+    for (int k = 0; k < CACHE_PARTS_MAX; k++) {
+        snprintf(path, sizeof path, "%s.%d", prefix, k);
+        cache_load(c, path);
+    }
+}
+
+struct job {
+    struct ms_spec spec;
+    char *key;
+    double cost; /* estimated CPU: media x time steps */
+    int part;
+};
+
+static int cmp_job(const void *a, const void *b)
+{
+    const struct job *x = a, *y = b;
+    if (x->cost != y->cost)
+        return x->cost > y->cost ? -1 : 1;
+    return strcmp(x->key, y->key);
+}
+
+/*
+ * Run this part's share of every DEM job of every case that no part file
+ * holds yet. The jobs (deduplicated by key) are dealt out to the parts by
+ * estimated cost, longest first onto the least-loaded part, so that every
+ * process computes the same split and the parts take about equally long.
+ */
+static int fill(const char *prefix, int part, int nparts, int reduced)
 {
     struct cache c = {NULL, 0, 0};
+    struct job *jobs = NULL;
+    size_t nj = 0, cap = 0, ran = 0;
+    double load[CACHE_PARTS_MAX] = {0};
+    char key[1024], msg[256], path[1024];
     FILE *out;
-    char key[1024], msg[256];
-    size_t ran = 0;
 
-    cache_load(&c, path);
-    out = fopen(path, "a");
-    if (out == NULL) {
-        perror(path);
-        return 1;
-    }
+    cache_load_parts(&c, prefix);
     for (size_t k = 0; k < NCASES; k++) {
         struct gap_set design;
         struct gap_plan plans[2];
@@ -240,31 +275,73 @@ static int fill(const char *path, int reduced)
         for (int p = 0; p < 2; p++)
             for (size_t r = 0; r < plans[p].n_runs; r++) {
                 const struct ms_spec *s = &plans[p].runs[r].spec;
-                struct ms_run_opts ro = {1, NULL, NULL, 0.0};
-                struct ms_result res;
+                size_t j;
                 spec_key(s, key, sizeof key);
-                if (cache_find(&c, key))
+                for (j = 0; j < nj; j++)
+                    if (strcmp(jobs[j].key, key) == 0)
+                        break;
+                if (j < nj)
                     continue;
-                if (ms_run(s, &ro, &res, msg, sizeof msg) != MS_OK) {
-                    fprintf(stderr, "ms_run: %s\n", msg);
-                    return 1;
+                if (nj == cap) {
+                    cap = cap ? 2 * cap : 128;
+                    struct job *t = realloc(jobs, cap * sizeof *t);
+                    if (t == NULL)
+                        return 1;
+                    jobs = t;
                 }
-                struct entry *e = cache_add(&c, key);
-                if (e)
-                    e->r = res;
-                fprintf(out, "%s %.17g %.17g %.17g %.17g\n", key,
-                        res.power_drive_w, res.stderr_.power_drive,
-                        res.collision_frequency_hz,
-                        res.stderr_.collision_frequency_hz);
-                fflush(out);
-                ran++;
+                double dt = s->time.timestep_fraction *
+                            ms_rayleigh_step(0.5e-3 * s->media_diameter_mm,
+                                             s->material.density_kg_m3,
+                                             s->material.shear_modulus_pa,
+                                             s->material.poisson_ratio);
+                jobs[nj].spec = *s;
+                jobs[nj].key = strdup(key);
+                jobs[nj].cost =
+                    s->media_count *
+                    (s->time.settle_s + s->time.warmup_s + s->time.measure_s) /
+                    dt;
+                nj++;
             }
         gap_plan_cleanup(&plans[0]);
         gap_plan_cleanup(&plans[1]);
         gap_set_cleanup(&design);
     }
+    qsort(jobs, nj, sizeof *jobs, cmp_job);
+    for (size_t j = 0; j < nj; j++) {
+        int best = 0;
+        for (int q = 1; q < nparts; q++)
+            if (load[q] < load[best])
+                best = q;
+        jobs[j].part = best;
+        load[best] += jobs[j].cost;
+    }
+    snprintf(path, sizeof path, "%s.%d", prefix, part);
+    out = fopen(path, "a");
+    if (out == NULL) {
+        perror(path);
+        return 1;
+    }
+    for (size_t j = 0; j < nj; j++) {
+        struct ms_run_opts ro = {1, NULL, NULL, 0.0};
+        struct ms_result res;
+        if (jobs[j].part != part || cache_find(&c, jobs[j].key))
+            continue;
+        if (ms_run(&jobs[j].spec, &ro, &res, msg, sizeof msg) != MS_OK) {
+            fprintf(stderr, "ms_run: %s\n", msg);
+            return 1;
+        }
+        fprintf(out, "%s %.17g %.17g %.17g %.17g\n", jobs[j].key,
+                res.power_drive_w, res.stderr_.power_drive,
+                res.collision_frequency_hz, res.stderr_.collision_frequency_hz);
+        fflush(out);
+        ran++;
+    }
     fclose(out);
-    fprintf(stderr, "%zu DEM runs, %zu in the cache\n", ran, c.n);
+    fprintf(stderr, "part %d/%d: %zu DEM runs of %zu jobs\n", part, nparts, ran,
+            nj);
+    for (size_t j = 0; j < nj; j++)
+        free(jobs[j].key);
+    free(jobs);
     cache_free(&c);
     return 0;
 }
@@ -304,7 +381,7 @@ static int check(const char *path, const char *name)
         fprintf(stderr, "unknown case %s\n", name);
         return 1;
     }
-    cache_load(&c, path);
+    cache_load_parts(&c, path);
     if (case_plans(t, &set, &truth, &diag, &o) != 0)
         return 1;
     struct ms_result *rt = calloc(truth.n_runs, sizeof *rt);
@@ -345,6 +422,12 @@ static int check(const char *path, const char *name)
                 cd->score, cd->lambda,
                 cd->identifiable ? "identifiable" : "NOT identifiable");
     }
+    for (size_t i = 0; i < rep.n; i++) {
+        const struct gap_meas_report *pm = &rep.per[i];
+        fprintf(stderr, "    %-22s %+.4f +- %.4f  held-out %.4f -> %.4f\n",
+                pm->id, pm->log_ratio, pm->sigma_log, pm->holdout_before,
+                pm->holdout_after);
+    }
     if (t->expect_cause == -1) {
         CHECK(!rep.significant);
         CHECK(rep.cause == -1);
@@ -372,8 +455,19 @@ static int check(const char *path, const char *name)
 
 int main(int argc, char **argv)
 {
-    if (argc >= 3 && strcmp(argv[1], "fill") == 0)
-        return fill(argv[2], argc >= 4 && strcmp(argv[3], "reduced") == 0);
+    if (argc >= 5 && strcmp(argv[1], "fill") == 0) {
+        int part = atoi(argv[3]), nparts = atoi(argv[4]);
+        if (nparts < 1 || nparts > CACHE_PARTS_MAX || part < 0 ||
+            part >= nparts) {
+            fprintf(stderr,
+                    "fill: part must be in [0, nparts), nparts in "
+                    "[1, %d]\n",
+                    CACHE_PARTS_MAX);
+            return 2;
+        }
+        return fill(argv[2], part, nparts,
+                    argc >= 6 && strcmp(argv[5], "reduced") == 0);
+    }
     if (argc == 4 && strcmp(argv[1], "check") == 0)
         return check(argv[2], argv[3]);
     if (argc == 2 && strcmp(argv[1], "list") == 0) {
@@ -381,7 +475,7 @@ int main(int argc, char **argv)
             printf("%s %d\n", cases[k].name, cases[k].reduced);
         return 0;
     }
-    fprintf(stderr, "usage: test_gap_dem fill CACHE [reduced] | check CACHE "
-                    "CASE | list\n");
+    fprintf(stderr, "usage: test_gap_dem fill PREFIX PART NPARTS [reduced] | "
+                    "check PREFIX CASE | list\n");
     return 2;
 }
