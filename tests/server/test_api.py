@@ -76,8 +76,17 @@ def run(f, binary):
                 "openapi 3.1")
         for p in ("/v1/jobs", "/v1/jobs/{id}", "/v1/jobs/{id}/spectrum",
                   "/v1/sweeps", "/v1/sweeps/{id}", "/healthz", "/metrics",
-                  "/openapi.json"):
+                  "/openapi.json", "/v1/models", "/v1/predict", "/v1/fits",
+                  "/v1/fits/{id}", "/v1/transfer", "/v1/transfer/{id}",
+                  "/v1/experiments", "/v1/experiments/{id}",
+                  "/v1/diagnoses", "/v1/diagnoses/{id}"):
             f.check(p in doc.get("paths", {}), "openapi documents %s" % p)
+        # Every $ref resolves inside the document.
+        text = json.dumps(doc)
+        for kind, name in set(re.findall(r'"#/components/(\w+)/(\w+)"',
+                                         text)):
+            f.check(name in doc.get("components", {}).get(kind, {}),
+                    "openapi: #/components/%s/%s resolves" % (kind, name))
 
         # Round trip, both mills.
         e = round_trip(f, d, msd.emax(), "emax")
