@@ -748,6 +748,9 @@ int http_start(struct app *app, struct http **out, int *out_port, char *err,
     OPT(MHD_OPTION_CONNECTION_LIMIT, cfg->connection_limit, NULL);
     if (cfg->per_ip_limit > 0)
         OPT(MHD_OPTION_PER_IP_CONNECTION_LIMIT, cfg->per_ip_limit, NULL);
+    /* Headers beyond this get MHD's own 431 with an HTML body: 0.9.75
+     * builds that response internally (REQUEST_TOO_BIG), before the
+     * access handler, and has no hook to replace it with problem+json. */
     OPT(MHD_OPTION_CONNECTION_MEMORY_LIMIT, 64 * 1024, NULL);
     OPT(MHD_OPTION_LISTEN_BACKLOG_SIZE, 256, NULL);
     OPT(MHD_OPTION_STRICT_FOR_CLIENT, 1, NULL);
