@@ -18,14 +18,16 @@ file(GLOB MS_MIGRATIONS CONFIGURE_DEPENDS
      ${PROJECT_SOURCE_DIR}/schema/[0-9][0-9][0-9][0-9]_*.sql)
 list(SORT MS_MIGRATIONS)
 set(MS_OPENAPI ${PROJECT_SOURCE_DIR}/schema/openapi.json)
+set(MS_DASHBOARD ${CMAKE_CURRENT_SOURCE_DIR}/dashboard.html)
 set(MS_EMBEDDED_C ${CMAKE_CURRENT_BINARY_DIR}/embedded.c)
 add_custom_command(
   OUTPUT ${MS_EMBEDDED_C}
   COMMAND ${CMAKE_COMMAND} -DOUT=${MS_EMBEDDED_C} -DOPENAPI=${MS_OPENAPI}
-          "-DMIGRATIONS=${MS_MIGRATIONS}"
+          -DDASHBOARD=${MS_DASHBOARD} "-DMIGRATIONS=${MS_MIGRATIONS}"
           -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
-  DEPENDS ${MS_MIGRATIONS} ${MS_OPENAPI} ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
-  COMMENT "Embedding schema migrations and openapi.json"
+  DEPENDS ${MS_MIGRATIONS} ${MS_OPENAPI} ${MS_DASHBOARD}
+          ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
+  COMMENT "Embedding schema migrations, openapi.json and the dashboard"
   VERBATIM)
 
 # millsim_server: everything of the daemon but main.c, so tests link it.

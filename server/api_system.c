@@ -1,5 +1,5 @@
 /*
- * api_system.c — /healthz, /metrics, /openapi.json: cheap, unauthenticated
+ * api_system.c — /, /healthz, /metrics, /openapi.json: cheap, unauthenticated
  * read-only routes for operators and tools.
  */
 #include <microhttpd.h>
@@ -66,7 +66,21 @@ static void system_openapi(struct http_req *req)
                       embed_openapi_len);
 }
 
+/* GET / — the dashboard: one static page (server/dashboard.html) that lists
+ * this daemon's jobs through /v1/jobs and submits new ones. It holds no
+ * state and no secret; a token, if the daemon needs one, is typed in. */
+static void system_dashboard(struct http_req *req)
+{
+    http_reply_header(req, "Cache-Control", "no-cache");
+    http_reply_header(req, "Content-Security-Policy",
+                      "default-src 'self'; script-src 'unsafe-inline' "
+                      "'self'; style-src 'unsafe-inline' 'self'");
+    http_reply_static(req, MHD_HTTP_OK, "text/html; charset=utf-8",
+                      embed_dashboard, embed_dashboard_len);
+}
+
 static const struct route api_system_routes[] = {
+    {"GET", "/", system_dashboard, 0},
     {"GET", "/healthz", system_healthz, 0},
     {"GET", "/metrics", system_metrics, 0},
     {"GET", "/openapi.json", system_openapi, 0},

@@ -2,6 +2,7 @@
 # millsimd needs neither schema/ nor openapi.json on disk.
 #
 #   cmake -DOUT=embedded.c -DOPENAPI=schema/openapi.json
+#         -DDASHBOARD=server/dashboard.html
 #         -DMIGRATIONS="schema/0001_init.sql;schema/0002_x.sql" -P embed.cmake
 #
 # Each array is NUL-terminated; the length excludes the NUL.
@@ -34,5 +35,9 @@ ms_embed_one(${OPENAPI} openapi_json chunk)
 string(APPEND text "${chunk}")
 string(APPEND text "const char *const embed_openapi = (const char *)openapi_json;\n")
 string(APPEND text "const unsigned long embed_openapi_len = ${openapi_json_LEN};\n")
+ms_embed_one(${DASHBOARD} dashboard_html chunk)
+string(APPEND text "${chunk}")
+string(APPEND text "const char *const embed_dashboard = (const char *)dashboard_html;\n")
+string(APPEND text "const unsigned long embed_dashboard_len = ${dashboard_html_LEN};\n")
 file(WRITE ${OUT}.tmp "${text}")
 file(RENAME ${OUT}.tmp ${OUT})
