@@ -71,6 +71,9 @@ def run(f, binary):
     try:
         st, _, body = d.request("GET", "/healthz")
         f.check(st == 200 and body["status"] == "ok", "healthz")
+        st, h, page = d.request("GET", "/")
+        f.check(st == 200 and h.get("content-type", "").startswith("text/html")
+                and "/v1/jobs" in page, "dashboard at /")
         st, h, doc = d.request("GET", "/openapi.json")
         f.check(st == 200 and doc.get("openapi", "").startswith("3.1"),
                 "openapi 3.1")
