@@ -3,7 +3,7 @@
  * caller says how much powder is in the chamber and for how long it is
  * milled.
  *
- * Definitions (the README, docs/models.md, states the same):
+ * Definitions (the README, "Model equations", states the same):
  *   specific energy     E_m = P · t / m_p                (Emax paper Eq. 9)
  *                       for P_total and for P_normal;
  *   active mass         m_A = m_p / N_media unless the caller gives m_A:

@@ -190,7 +190,7 @@ void gap_opts_defaults(struct gap_opts *o)
     o->settle_s = NAN;
     o->warmup_s = NAN;
     o->measure_s = NAN;
-    /* Measured on the Emax DEM (docs/gap.md, "Windows"): at filling 0.1
+    /* Measured on the Emax DEM (README.md, gap diagnosis, "Windows"): at filling 0.1
      * and 600 rpm a window that starts one revolution after start-up
      * sees a collision frequency 40 % below the steady value, which the
      * window reaches after 5 revolutions of warm-up; at fillings of 0.2

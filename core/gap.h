@@ -297,7 +297,7 @@ struct gap_vlab_noise {
     double temperature_c;          /* one reading */
     /* Cap on the reality's own DEM standard error (relative) that the
      * stated sigmas include: batch means of short windows overstate the
-     * seed-to-seed scatter several times (docs/gap.md). */
+     * seed-to-seed scatter several times (README.md, gap diagnosis). */
     double dem_rel_max;
 };
 

@@ -28,7 +28,7 @@ void gap_vlab_noise_defaults(struct gap_vlab_noise *nz)
     nz->cf_rel = 0.02;
     nz->temperature_c = 0.05;
     /* Seed-to-seed scatter of the Emax DEM measured over 0.2-1 s windows:
-     * power 0.3-2 %, collision frequency 1.5-4 % (docs/gap.md). */
+     * power 0.3-2 %, collision frequency 1.5-4 % (README.md, gap diagnosis). */
     nz->dem_rel_max = 0.03;
 }
 

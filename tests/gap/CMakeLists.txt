@@ -39,7 +39,7 @@ foreach(c ${MS_GAP_CASES})
   set_tests_properties(gap_dem_${c} PROPERTIES FIXTURES_REQUIRED gap_dem
                        LABELS "gap;dem" TIMEOUT 120)
 endforeach()
-# Known open (docs/gap.md, "Limits"): restitution 0.47 -> 0.25 is named
+# Known open (README.md, gap diagnosis, "Limits"): restitution 0.47 -> 0.25 is named
 # and placed but shrunk only 67 % (< 70 %): what is left after the fit is
 # the DEM's own collision-frequency scatter (3-5 % per 0.4-0.8 s run, in
 # the reality and in the re-runs) and the power meter's 2 %. Shown as
