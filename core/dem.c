@@ -474,6 +474,36 @@ static int escaped(const struct dem *d)
     return 0;
 }
 
+/* Sort a row of the list by partner index (insertion sort: rows are
+ * short, and mostly sorted already). */
+static void sort_row(struct pair *row, long len)
+{
+    for (long a = 1; a < len; a++) {
+        struct pair t = row[a];
+        long b = a - 1;
+        while (b >= 0 && row[b].j > t.j) {
+            row[b + 1] = row[b];
+            b--;
+        }
+        row[b + 1] = t;
+    }
+}
+
+/* Make (pairs, nstart, cap) the list held in the other buffers. */
+static void swap_list(struct dem *d, struct pair **pairs, int **nstart,
+                      long *cap)
+{
+    struct pair *tp = d->pairs;
+    d->pairs = *pairs;
+    *pairs = tp;
+    long tc = d->cap;
+    d->cap = *cap;
+    *cap = tc;
+    int *ts = d->nstart;
+    d->nstart = *nstart;
+    *nstart = ts;
+}
+
 /*
  * Renumber the media in cell order (the chains of the cell grid), so that
  * neighbours sit close in memory: the force loop then walks the arrays
@@ -560,28 +590,9 @@ static ms_err reorder(struct dem *d, size_t ncell)
             q.j = b;
             d->pairs_tmp[d->perm[a]++] = q;
         }
-    for (int r = 0; r < n; r++) {
-        struct pair *row = &d->pairs_tmp[cnt[r]];
-        long len = cnt[r + 1] - cnt[r];
-        for (long a = 1; a < len; a++) {
-            struct pair t = row[a];
-            long b = a - 1;
-            while (b >= 0 && row[b].j > t.j) {
-                row[b + 1] = row[b];
-                b--;
-            }
-            row[b + 1] = t;
-        }
-    }
-    struct pair *tp = d->pairs;
-    d->pairs = d->pairs_tmp;
-    d->pairs_tmp = tp;
-    long tc = d->cap;
-    d->cap = d->cap_tmp;
-    d->cap_tmp = tc;
-    int *ts = d->nstart;
-    d->nstart = d->nstart_tmp;
-    d->nstart_tmp = ts;
+    for (int r = 0; r < n; r++)
+        sort_row(&d->pairs_tmp[cnt[r]], cnt[r + 1] - cnt[r]);
+    swap_list(d, &d->pairs_tmp, &d->nstart_tmp, &d->cap_tmp);
     return MS_OK;
 }
 
@@ -682,18 +693,9 @@ static ms_err rebuild(struct dem *d)
                 }
             }
         }
-        /* Sort the row by j (insertion sort: rows are short). */
         struct pair *row = &d->pairs_new[d->nstart_new[i]];
         long len = np - d->nstart_new[i];
-        for (long a = 1; a < len; a++) {
-            struct pair t = row[a];
-            long b = a - 1;
-            while (b >= 0 && row[b].j > t.j) {
-                row[b + 1] = row[b];
-                b--;
-            }
-            row[b + 1] = t;
-        }
+        sort_row(row, len);
         /* Carry the contact history of the old row over (both sorted). */
         if (d->pairs) {
             long o = d->nstart[i], oe = d->nstart[i + 1], k = 0;
@@ -711,16 +713,7 @@ static ms_err rebuild(struct dem *d)
         }
     }
     d->nstart_new[n] = (int)np;
-    /* Swap the new list in. */
-    struct pair *tp = d->pairs;
-    d->pairs = d->pairs_new;
-    d->pairs_new = tp;
-    long tc = d->cap;
-    d->cap = d->cap_new;
-    d->cap_new = tc;
-    int *ts = d->nstart;
-    d->nstart = d->nstart_new;
-    d->nstart_new = ts;
+    swap_list(d, &d->pairs_new, &d->nstart_new, &d->cap_new);
     d->npairs = np;
     memcpy(d->xb, d->xj, 3 * (size_t)n * sizeof(double));
     if (d->threads > 1)
