@@ -190,13 +190,12 @@ void gap_opts_defaults(struct gap_opts *o)
     o->settle_s = NAN;
     o->warmup_s = NAN;
     o->measure_s = NAN;
-    /* Measured on the Emax DEM (README.md, gap diagnosis, "Windows"): at filling 0.1
-     * and 600 rpm a window that starts one revolution after start-up
-     * sees a collision frequency 40 % below the steady value, which the
-     * window reaches after 5 revolutions of warm-up; at fillings of 0.2
-     * to 0.3 the start-up transient is over within 1-3 revolutions. A
-     * 0.4 s window of 14 media still scatters 6-9 %; with 56 and more,
-     * 1.5-2 %. */
+    /* Measured on the Emax DEM (README.md, gap diagnosis, "Windows"): at
+     * filling 0.1 and 600 rpm a window that starts one revolution after
+     * start-up sees a collision frequency 40 % below the steady value, which
+     * the window reaches after 5 revolutions of warm-up; at fillings of 0.2 to
+     * 0.3 the start-up transient is over within 1-3 revolutions. A 0.4 s window
+     * of 14 media still scatters 6-9 %; with 56 and more, 1.5-2 %. */
     o->warmup_rev = 5.0;
     o->measure_media_s = 24.0;
     o->sim_rel_floor = 0.01;
