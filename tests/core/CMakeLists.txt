@@ -1,5 +1,5 @@
 # Physics validation and unit tests of the DEM core (label: core).
-foreach(t test_contact test_energy test_spec test_mill)
+foreach(t test_contact test_energy test_spec test_mill test_paths)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.c)
     add_executable(${t} ${t}.c)
     target_link_libraries(${t} PRIVATE millsim_core ms_check)
@@ -9,4 +9,4 @@ foreach(t test_contact test_energy test_spec test_mill)
 endforeach()
 # test_mill runs the force loop on two threads: sharing a core with another
 # test turns every barrier into a wait for a time slice.
-set_tests_properties(core.test_mill PROPERTIES RUN_SERIAL TRUE)
+set_tests_properties(core.test_mill core.test_paths PROPERTIES RUN_SERIAL TRUE)

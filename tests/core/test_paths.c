@@ -1,0 +1,146 @@
+/*
+ * test_paths.c — the engine's three code paths compute the same physics.
+ *
+ * The same frictional, spinning charge of 250 media of 5 mm, packed into a
+ * bed by strong gravity so that contacts endure across list rebuilds, is
+ * stepped by
+ *   A: one thread, media in their original order (the reference),
+ *   B: one thread, media renumbered in cell order at every list rebuild,
+ *   C: two threads (partner forces gathered through the reverse list).
+ * B and C sum forces in a different order, so they may differ from A by
+ * rounding only. Across several list rebuilds (each renumbering media and
+ * moving springs between rows, with a sign change when a pair's ends swap)
+ * every medium must keep A's velocity and spin to 1e-6 and the tallies
+ * must agree to 1e-6. A wrong sign of a carried-over spring or a lost
+ * partner force shows up here as an O(1) difference (checked: dropping the
+ * sign change gives 0.13).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "check.h"
+#include "dem.h"
+#include "place.h"
+
+#define N      250
+#define RADIUS 2.5e-3
+
+static struct dem *make(int threads, int reorder, const double *xyz)
+{
+    struct dem_params p;
+    memset(&p, 0, sizeof p);
+    p.radius = RADIUS;
+    p.density = 5900;
+    dem_moduli(8e10, 0.3, &p.e_star, &p.g_star);
+    p.restitution = 0.47;
+    p.mu_s = 0.58;
+    p.mu_r = 0.05;
+    p.dt = 0.2 * ms_rayleigh_step(p.radius, p.density, 8e10, 0.3);
+    p.gravity[1] = -300.0; /* packs a bed quickly: enduring contacts */
+    p.walls = 1;
+    p.geom.a = 0.025;
+    p.geom.hz = 0.02;
+    p.threads = threads;
+    p.reorder = reorder;
+    struct dem *d = dem_new(&p, N, xyz);
+    CHECK(d != NULL);
+    for (int i = 0; i < N; i++) {
+        double v[3] = {1.5 * sin(1.7 * i + 0.3), 1.5 * cos(2.3 * i),
+                       0.8 * sin(0.9 * i + 2.0)};
+        double w[3] = {200 * cos(1.1 * i), 150 * sin(0.5 * i), 100.0};
+        dem_set_velocity(d, i, v, w);
+    }
+    CHECK(dem_prime(d) == MS_OK);
+    dem_set_measuring(d, 1);
+    return d;
+}
+
+/* Index in b of the medium nearest to a's medium i. */
+static int match(const struct dem *a, int i, const struct dem *b)
+{
+    const double *xa = &dem_positions(a)[3 * i], *xb = dem_positions(b);
+    int best = -1;
+    double bd = INFINITY;
+    for (int k = 0; k < N; k++) {
+        double dx = xb[3 * k] - xa[0], dy = xb[3 * k + 1] - xa[1],
+               dz = xb[3 * k + 2] - xa[2];
+        double d2 = dx * dx + dy * dy + dz * dz;
+        if (d2 < bd) {
+            bd = d2;
+            best = k;
+        }
+    }
+    CHECK(bd < 1e-16); /* same place to 1e-8 m */
+    return best;
+}
+
+static void compare(const struct dem *a, const struct dem *b, const char *what)
+{
+    double worst = 0.0;
+    for (int i = 0; i < N; i++) {
+        int k = match(a, i, b);
+        const double *va = &dem_velocities(a)[3 * i],
+                     *vb = &dem_velocities(b)[3 * k];
+        const double *wa = &dem_spins(a)[3 * i], *wb = &dem_spins(b)[3 * k];
+        for (int c = 0; c < 3; c++) {
+            worst = fmax(worst, fabs(va[c] - vb[c]) / 1.0);   /* m/s */
+            worst = fmax(worst, fabs(wa[c] - wb[c]) / 200.0); /* rad/s */
+        }
+    }
+    fprintf(stderr, "  %s: worst relative velocity/spin difference %.2g\n",
+            what, worst);
+    CHECK(worst < 1e-6);
+}
+
+static void test_same_physics(void)
+{
+    struct ms_spec s;
+    char msg[256];
+    CHECK(ms_spec_defaults(&s, "planetary", msg, sizeof msg) == MS_OK);
+    s.speed_rpm = 100;
+    s.media_diameter_mm = 2e3 * RADIUS;
+    s.media_count = N;
+    s.chamber.diameter_mm = 50;
+    s.chamber.length_mm = 40;
+    CHECK(ms_spec_resolve(&s, msg, sizeof msg) == MS_OK);
+    double xyz[3 * N];
+    CHECK(place_media(&s, N, 3, xyz) == MS_OK);
+
+    struct dem *a = make(1, 0, xyz), *b = make(1, 1, xyz), *c = make(2, 1, xyz);
+    const long steps = 12000; /* 5.5 ms: many rebuilds and contacts */
+    for (long k = 0; k < steps; k += 500) {
+        CHECK(dem_step(a, 500) == MS_OK);
+        CHECK(dem_step(b, 500) == MS_OK);
+        CHECK(dem_step(c, 500) == MS_OK);
+    }
+    fprintf(stderr, "  list rebuilds: %ld (reference), %ld, %ld\n",
+            dem_rebuilds(a), dem_rebuilds(b), dem_rebuilds(c));
+    CHECK(dem_rebuilds(b) >= 3);
+    compare(a, b, "renumbered, 1 thread");
+    compare(a, c, "renumbered, 2 threads");
+
+    struct dem_tally ta, tb, tc;
+    dem_take_tally(a, &ta);
+    dem_take_tally(b, &tb);
+    dem_take_tally(c, &tc);
+    fprintf(stderr, "  events %llu/%llu, dissipated %.6g J\n",
+            (unsigned long long)ta.events[0], (unsigned long long)ta.events[1],
+            ta.dissipated_j);
+    CHECK(ta.events[0] > 500 && ta.events[1] > 100);
+    CHECK(ta.events[0] == tb.events[0] && ta.events[0] == tc.events[0]);
+    CHECK(ta.events[1] == tb.events[1] && ta.events[1] == tc.events[1]);
+    CHECK_REL(tb.dissipated_j, ta.dissipated_j, 1e-6);
+    CHECK_REL(tc.dissipated_j, ta.dissipated_j, 1e-6);
+    CHECK_REL(tb.se_sum[0], ta.se_sum[0], 1e-6);
+    CHECK_REL(tc.se_sum[1], ta.se_sum[1], 1e-6);
+    dem_free(a);
+    dem_free(b);
+    dem_free(c);
+}
+
+int main(void)
+{
+    RUN(test_same_physics);
+    return check_report();
+}
