@@ -170,6 +170,23 @@ int main(int argc, char **argv)
     }
     app.store = store;
     c = store_acquire(store);
+    {
+        int was_clean;
+        char detail[256];
+        if (store_startup_check(c, &was_clean, detail, sizeof detail) !=
+            STORE_OK) {
+            store_release(store, c);
+            log_msg(LOG_ERROR, "startup",
+                    "database %s is damaged (%s); not serving it — restore "
+                    "a backup or recover it with the sqlite3 shell's .recover",
+                    cfg.db_path, detail[0] ? detail : "cannot check it");
+            store_close(store);
+            return 1;
+        }
+        if (!was_clean)
+            log_msg(LOG_WARN, "startup",
+                    "the last run did not shut down cleanly; quick_check ok");
+    }
     if (store_recover(c, cfg.idempotency_ttl_s, &requeued, &failed) !=
         STORE_OK) {
         store_release(store, c);
@@ -237,6 +254,10 @@ int main(int argc, char **argv)
     http_stop(http);
     workers_stop(workers);
     router_stop();
+    c = store_acquire(store);
+    if (store_mark_clean(c) != STORE_OK)
+        log_msg(LOG_WARN, "shutdown", "cannot record the clean shutdown");
+    store_release(store, c);
     store_close(store);
     jobs_cache_clear();
     log_msg(LOG_INFO, "shutdown", "clean exit");

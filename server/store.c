@@ -309,6 +309,62 @@ int store_schema_version(struct store_conn *c)
     return store_pragma_int(c, "PRAGMA user_version");
 }
 
+enum store_err store_startup_check(struct store_conn *c, int *was_clean,
+                                   char *detail, size_t n)
+{
+    sqlite3_stmt *s = NULL;
+    enum store_err err = STORE_EIO;
+
+    *was_clean = 1;
+    detail[0] = '\0';
+    if (sqlite3_prepare_v2(c->db,
+                           "SELECT value FROM daemon_state "
+                           "WHERE key = 'clean_shutdown'",
+                           -1, &s, NULL) != SQLITE_OK)
+        goto out;
+    if (sqlite3_step(s) == SQLITE_ROW) {
+        const unsigned char *v = sqlite3_column_text(s, 0);
+        *was_clean = v != NULL && strcmp((const char *)v, "1") == 0;
+    }
+    sqlite3_finalize(s);
+    s = NULL;
+    if (!*was_clean) {
+        /* quick_check: O(N) structural check, without the index
+         * cross-check of integrity_check (SQLite docs, pragma.html). */
+        if (sqlite3_prepare_v2(c->db, "PRAGMA quick_check(1)", -1, &s, NULL) !=
+                SQLITE_OK ||
+            sqlite3_step(s) != SQLITE_ROW)
+            goto out;
+        const unsigned char *v = sqlite3_column_text(s, 0);
+        if (v == NULL || strcmp((const char *)v, "ok") != 0) {
+            snprintf(detail, n, "quick_check: %s",
+                     v ? (const char *)v : "(no answer)");
+            goto out;
+        }
+        sqlite3_finalize(s);
+        s = NULL;
+    }
+    err = store_map(c,
+                    sqlite3_exec(c->db,
+                                 "UPDATE daemon_state SET value = '0' "
+                                 "WHERE key = 'clean_shutdown'",
+                                 NULL, NULL, NULL),
+                    "startup_mark");
+out:
+    sqlite3_finalize(s);
+    return err;
+}
+
+enum store_err store_mark_clean(struct store_conn *c)
+{
+    return store_map(c,
+                     sqlite3_exec(c->db,
+                                  "UPDATE daemon_state SET value = '1' "
+                                  "WHERE key = 'clean_shutdown'",
+                                  NULL, NULL, NULL),
+                     "shutdown_mark");
+}
+
 /* Open one connection with the settings of RELIABILITY.md §3. */
 static enum store_err store_conn_new(const char *path, struct store_conn **out)
 {

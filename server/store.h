@@ -78,6 +78,19 @@ sqlite3 *store_conn_db(struct store_conn *c);
 /* BEGIN IMMEDIATE / COMMIT / ROLLBACK on c. */
 STORE_MUST_CHECK enum store_err store_begin(struct store_conn *c);
 STORE_MUST_CHECK enum store_err store_commit(struct store_conn *c);
+
+/*
+ * Startup integrity (RELIABILITY.md): if the last run did not end cleanly,
+ * run PRAGMA quick_check. Returns STORE_EIO with the check's first line in
+ * detail when the file is damaged (the daemon must not serve it). Either
+ * way marks the run as in progress (clean_shutdown = 0). *was_clean says
+ * what the last run did.
+ */
+STORE_MUST_CHECK enum store_err store_startup_check(struct store_conn *c,
+                                                    int *was_clean,
+                                                    char *detail, size_t n);
+/* At a clean exit: clean_shutdown = 1. */
+STORE_MUST_CHECK enum store_err store_mark_clean(struct store_conn *c);
 void store_rollback(struct store_conn *c);
 
 /* PRAGMA user_version of the open database. */

@@ -77,6 +77,51 @@ def run(f, binary):
                         "result %d unchanged by the restart" % jid)
         f.check(len(results_before) > 0, "some results existed at a kill")
         con.close()
+
+        # Startup integrity: after the kills the daemon said it checked the
+        # file; after a clean stop it does not check again.
+        with open(os.path.join(d.tmp, "daemon.log")) as lf:
+            log = lf.read()
+        f.check(log.count("did not shut down cleanly; quick_check ok") == 2,
+                "quick_check after each of the two kills")
+        d.start()
+        f.check(d.stop() == 0, "clean exit again")
+        with open(os.path.join(d.tmp, "daemon.log")) as lf:
+            f.check(lf.read().count("quick_check ok") == 2,
+                    "no check after a clean shutdown")
+
+        # A damaged file is refused, not served. The copy is marked as left
+        # by a crash (clean_shutdown = 0) and its last third — where the
+        # result bodies, written last, live — is overwritten with garbage:
+        # the schema and the small tables at the front still read, so it is
+        # quick_check at startup that must catch it.
+        bad = os.path.join(d.tmp, "damaged.db")
+        con = sqlite3.connect(d.db)
+        con.execute("PRAGMA journal_mode=DELETE")
+        con.execute("VACUUM INTO ?", (bad,))
+        con.close()
+        con = sqlite3.connect(bad)
+        con.execute("UPDATE daemon_state SET value = '0'")
+        con.commit()
+        con.close()
+        with open(bad, "r+b") as fh:
+            data = bytearray(fh.read())
+            start = (len(data) * 2 // 3) // 4096 * 4096
+            for k in range(start, len(data)):
+                data[k] = (k * 131 + 7) & 0xFF
+            fh.seek(0)
+            fh.write(data)
+        b = msd.Daemon(d.binary, ["--workers", "1"], db=bad, tmp=d.tmp)
+        try:
+            b.start(timeout=10)
+            f.check(False, "a damaged database must not be served")
+            b.stop()
+        except RuntimeError as e:
+            f.check("exited with 1" in str(e), "damaged database: exit 1 "
+                    "(%s)" % e)
+        with open(os.path.join(d.tmp, "daemon.log")) as lf:
+            f.check("is damaged (quick_check" in lf.read(),
+                    "quick_check names the damage")
     finally:
         d.stop()
 
