@@ -80,37 +80,6 @@ static void gap_store_error(struct http_req *req, enum store_err e,
                        "could not %s (%s)", what, store_strerror(e));
 }
 
-static void gap_submit_error(struct http_req *req, enum jobs_err e)
-{
-    switch (e) {
-    case JOBS_EFULL:
-        metrics_reject(METRICS_REJECT_QUEUE_FULL);
-        http_reply_header(req, "Retry-After", "10");
-        http_reply_problem(req, MHD_HTTP_TOO_MANY_REQUESTS, "queue-full", "",
-                           NULL,
-                           "the job queue is full (--max-queue %lld); the "
-                           "runs queued so far stay queued and a retry "
-                           "reuses them",
-                           http_req_app(req)->cfg->max_queue);
-        break;
-    case JOBS_EDRAINING:
-        http_reply_header(req, "Retry-After", "5");
-        http_reply_problem(req, MHD_HTTP_SERVICE_UNAVAILABLE, "shutting-down",
-                           "", NULL,
-                           "the service is shutting down; retry later");
-        break;
-    case JOBS_EBUSY:
-        http_reply_header(req, "Retry-After", "1");
-        http_reply_problem(req, MHD_HTTP_SERVICE_UNAVAILABLE, "busy", "", NULL,
-                           "the database is busy; retry");
-        break;
-    default:
-        http_reply_problem(req, MHD_HTTP_INTERNAL_SERVER_ERROR, "internal", "",
-                           NULL, "a DEM job could not be stored");
-        break;
-    }
-}
-
 static json_t *gap_num(double v)
 {
     return isfinite(v) ? json_real(v) : json_null();
@@ -1284,7 +1253,9 @@ static void api_diagnoses_create(struct http_req *req)
         enum jobs_err je =
             jobs_submit_ex(app, c, &plan.runs[i].spec, NULL, NULL, &so);
         if (je != JOBS_OK) {
-            gap_submit_error(req, je);
+            jobs_reply_error(
+                req, je,
+                "the runs queued so far stay queued and a retry reuses them");
             goto out;
         }
         job_ids[i] = so.id;

@@ -103,43 +103,6 @@ static int api_jobs_idem_key(const char *h, char out[65])
     return 0;
 }
 
-/* Map a submission error to its problem reply. */
-static void api_jobs_submit_error(struct http_req *req, enum jobs_err err)
-{
-    switch (err) {
-    case JOBS_EFULL:
-        metrics_reject(METRICS_REJECT_QUEUE_FULL);
-        http_reply_header(req, "Retry-After", "10");
-        http_reply_problem(req, MHD_HTTP_TOO_MANY_REQUESTS, "queue-full", "",
-                           NULL,
-                           "the job queue is full (--max-queue %lld); "
-                           "retry later",
-                           http_req_app(req)->cfg->max_queue);
-        break;
-    case JOBS_EDRAINING:
-        http_reply_header(req, "Retry-After", "5");
-        http_reply_problem(req, MHD_HTTP_SERVICE_UNAVAILABLE, "shutting-down",
-                           "", NULL,
-                           "the service is shutting down; retry later");
-        break;
-    case JOBS_ECONFLICT:
-        http_reply_problem(req, MHD_HTTP_UNPROCESSABLE_CONTENT,
-                           "idempotency-key-reused", "Idempotency-Key", NULL,
-                           "this Idempotency-Key was used with a different "
-                           "job spec");
-        break;
-    case JOBS_EBUSY:
-        http_reply_header(req, "Retry-After", "1");
-        http_reply_problem(req, MHD_HTTP_SERVICE_UNAVAILABLE, "busy", "", NULL,
-                           "the database is busy; retry");
-        break;
-    default:
-        http_reply_problem(req, MHD_HTTP_INTERNAL_SERVER_ERROR, "internal", "",
-                           NULL, "the job could not be stored");
-        break;
-    }
-}
-
 static void api_jobs_create(struct http_req *req)
 {
     struct app *app = http_req_app(req);
@@ -177,7 +140,7 @@ static void api_jobs_create(struct http_req *req)
     err = jobs_submit_ex(app, c, &spec, http_req_principal(req),
                          ih ? key : NULL, &out);
     if (err != JOBS_OK) {
-        api_jobs_submit_error(req, err);
+        jobs_reply_error(req, err, "retry later");
         goto out;
     }
     snprintf(loc, sizeof loc, "/v1/jobs/%lld", (long long)out.id);

@@ -1206,10 +1206,9 @@ static void api_transfer_create(struct http_req *req)
             }
             enum jobs_err je = jobs_submit(app, &spec, &jid, &existing);
             if (je != JOBS_OK) {
-                http_reply_problem(req, je == JOBS_EFULL ? 429 : 503,
-                                   je == JOBS_EFULL ? "queue-full" : "busy", "",
-                                   NULL,
-                                   "could not queue the confirmation job");
+                jobs_reply_error(req, je,
+                                 "the confirmation jobs queued so far stay "
+                                 "queued");
                 json_decref(st);
                 json_decref(settings);
                 json_decref(source_values);

@@ -17,6 +17,8 @@
 #include "app.h"
 #include "codec.h"
 #include "config.h"
+#include "http.h"
+#include "metrics.h"
 #include "jsonout.h"
 #include "util.h"
 #include "workers.h"
@@ -286,4 +288,38 @@ char *jobs_render(const struct store_job *job, size_t *out_len)
     util_sb_init(&sb, 64 * 1024 * 1024);
     jobs_render_sb(job, &sb);
     return util_sb_finish(&sb, out_len);
+}
+
+void jobs_reply_error(struct http_req *req, enum jobs_err err,
+                      const char *after_full)
+{
+    switch (err) {
+    case JOBS_EFULL:
+        metrics_reject(METRICS_REJECT_QUEUE_FULL);
+        http_reply_header(req, "Retry-After", "10");
+        http_reply_problem(req, 429, "queue-full", "", NULL,
+                           "the job queue is full (--max-queue %lld); %s",
+                           http_req_app(req)->cfg->max_queue, after_full);
+        break;
+    case JOBS_EDRAINING:
+        http_reply_header(req, "Retry-After", "5");
+        http_reply_problem(req, 503, "shutting-down", "", NULL,
+                           "the service is shutting down; retry later");
+        break;
+    case JOBS_ECONFLICT:
+        http_reply_problem(req, 422, "idempotency-key-reused",
+                           "Idempotency-Key", NULL,
+                           "this Idempotency-Key was used with a different "
+                           "job spec");
+        break;
+    case JOBS_EBUSY:
+        http_reply_header(req, "Retry-After", "1");
+        http_reply_problem(req, 503, "busy", "", NULL,
+                           "the database is busy; retry");
+        break;
+    default:
+        http_reply_problem(req, 500, "internal", "", NULL,
+                           "the job could not be stored");
+        break;
+    }
 }

@@ -31,6 +31,7 @@
 #include "store.h"
 
 struct app;
+struct http_req;
 
 enum jobs_err {
     JOBS_OK = 0,
@@ -52,6 +53,16 @@ struct jobs_submit_out {
 /* Submit a resolved spec. See the file comment. */
 enum jobs_err jobs_submit(struct app *app, const struct ms_spec *spec,
                           int64_t *out_id, int *out_existing);
+
+/*
+ * Answer a failed submission (err != JOBS_OK) with its problem reply: 429
+ * with Retry-After when the queue is full, 503 with Retry-After while
+ * shutting down or busy, 422 for a reused Idempotency-Key, else 500.
+ * `after_full` finishes the queue-full sentence for the caller ("retry
+ * later", or what happens to the runs already queued).
+ */
+void jobs_reply_error(struct http_req *req, enum jobs_err err,
+                      const char *after_full);
 
 /* The same with an Idempotency-Key (principal and key may be NULL) and a
  * connection the caller already holds (NULL: borrow one). */
