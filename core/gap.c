@@ -194,11 +194,26 @@ void gap_opts_defaults(struct gap_opts *o)
      * filling 0.1 and 600 rpm a window that starts one revolution after
      * start-up sees a collision frequency 40 % below the steady value, which
      * the window reaches after 5 revolutions of warm-up; at fillings of 0.2 to
-     * 0.3 the start-up transient is over within 1-3 revolutions. A 0.4 s window
-     * of 14 media still scatters 6-9 %; with 56 and more, 1.5-2 %. */
+     * 0.3 the start-up transient is over within 1-3 revolutions, and no drift
+     * follows (14 media at 800 rpm: the same mean CF after 0.4 or 4 s of
+     * warm-up, within 2 %). The scatter from seed to seed is what is left:
+     * 14 media over 1.7 s (23 revolutions) still scatter 4-5 % in collision
+     * frequency, 41 media over 6 revolutions up to 10 %, 56-123 media over
+     * 0.4 s 1-2 %: a sparse charge's collisions come in long-lived
+     * clusters. Hence 48 media-seconds and 20 revolutions at filling 0.1
+     * (20 x 0.1 / filling above). */
     o->warmup_rev = 5.0;
-    o->measure_media_s = 24.0;
+    o->measure_media_s = 48.0;
+    o->measure_rev = 20.0;
     o->sim_rel_floor = 0.01;
+    /* Seeds per point (README.md, gap diagnosis, "Replicates"): three for
+     * every baseline, since the baseline enters every candidate and the
+     * calibration of the errors; two for the restitution re-runs, whose
+     * signature (10-30 % in collision frequency, 1-5 % in power) is of the
+     * order of one run's scatter; one for friction's (up to a factor 2.6). */
+    o->replicates = 3;
+    o->friction_replicates = 1;
+    o->restitution_replicates = 2;
 }
 
 void gap_plan_cleanup(struct gap_plan *p)
@@ -235,20 +250,49 @@ static ms_err condition_spec(const struct gap_measurement *m,
     if (o->measure_media_s > 0.0 && out->media_count > 0)
         out->time.measure_s =
             fmax(out->time.measure_s, o->measure_media_s / out->media_count);
+    if (o->measure_rev > 0.0 && out->speed_rpm > 0.0) {
+        double rev = o->measure_rev;
+        if (isfinite(out->filling_ratio) && out->filling_ratio > 0.1)
+            rev *= 0.1 / out->filling_ratio;
+        out->time.measure_s =
+            fmax(out->time.measure_s, rev * 60.0 / out->speed_rpm);
+    }
     return ms_spec_resolve(out, msg, msglen);
+}
+
+/* Replicate k of a run: seed + k (seed - k where that would leave the
+ * spec's range [0, 2^53], spec.c). */
+static struct ms_spec replicate_spec(const struct ms_spec *s, int k)
+{
+    struct ms_spec v = *s;
+    uint64_t dk = (uint64_t)k;
+    v.seed = s->seed + dk <= (UINT64_C(1) << 53) ? s->seed + dk : s->seed - dk;
+    return v;
 }
 
 ms_err gap_plan_make(const struct gap_set *set, const struct gap_opts *o,
                      struct gap_plan *out, char *msg, size_t msglen)
 {
     struct gap_plan p;
-    size_t cap = set->n * (size_t)(1 + o->n_friction + o->n_restitution);
+    size_t cap =
+        set->n *
+        (size_t)(o->replicates + o->n_friction * o->friction_replicates +
+                 o->n_restitution * o->restitution_replicates);
     ms_err err = MS_ENOMEM;
 
     memset(&p, 0, sizeof p);
     if (o->n_friction < 0 || o->n_friction > GAP_GRID_MAX ||
         o->n_restitution < 0 || o->n_restitution > GAP_GRID_MAX) {
         snprintf(msg, msglen, "opts: at most %d grid values", GAP_GRID_MAX);
+        return MS_EINVAL;
+    }
+    if (o->replicates < 1 || o->replicates > GAP_REPLICATES_MAX ||
+        o->friction_replicates < 1 ||
+        o->friction_replicates > GAP_REPLICATES_MAX ||
+        o->restitution_replicates < 1 ||
+        o->restitution_replicates > GAP_REPLICATES_MAX) {
+        snprintf(msg, msglen, "opts: replicates must be 1 to %d",
+                 GAP_REPLICATES_MAX);
         return MS_EINVAL;
     }
     p.runs = calloc(cap, sizeof *p.runs);
@@ -264,7 +308,7 @@ ms_err gap_plan_make(const struct gap_set *set, const struct gap_opts *o,
         if (err != MS_OK)
             goto out;
         for (c = 0; c < p.n_runs; c++)
-            if (p.runs[c].kind == GAP_RUN_BASE &&
+            if (p.runs[c].kind == GAP_RUN_BASE && p.runs[c].replicate == 0 &&
                 gap_spec_equal(&p.runs[c].spec, &s))
                 break;
         if (c < p.n_runs) {
@@ -273,8 +317,10 @@ ms_err gap_plan_make(const struct gap_set *set, const struct gap_opts *o,
         }
         size_t cond = p.n_conditions++;
         p.meas_condition[i] = cond;
-        p.runs[p.n_runs++] =
-            (struct gap_run){s, cond, GAP_RUN_BASE, s.contact.static_friction};
+        for (int k = 0; k < o->replicates; k++)
+            p.runs[p.n_runs++] =
+                (struct gap_run){replicate_spec(&s, k), cond, GAP_RUN_BASE,
+                                 s.contact.static_friction, k};
         for (int k = 0; k < o->n_friction; k++) {
             struct ms_spec v = s;
             if (fabs(o->friction_grid[k] - s.contact.static_friction) < 1e-9)
@@ -283,8 +329,10 @@ ms_err gap_plan_make(const struct gap_set *set, const struct gap_opts *o,
             err = ms_spec_resolve(&v, msg, msglen);
             if (err != MS_OK)
                 goto out;
-            p.runs[p.n_runs++] = (struct gap_run){v, cond, GAP_RUN_FRICTION,
-                                                  o->friction_grid[k]};
+            for (int q = 0; q < o->friction_replicates; q++)
+                p.runs[p.n_runs++] =
+                    (struct gap_run){replicate_spec(&v, q), cond,
+                                     GAP_RUN_FRICTION, o->friction_grid[k], q};
         }
         for (int k = 0; k < o->n_restitution; k++) {
             struct ms_spec v = s;
@@ -294,8 +342,10 @@ ms_err gap_plan_make(const struct gap_set *set, const struct gap_opts *o,
             err = ms_spec_resolve(&v, msg, msglen);
             if (err != MS_OK)
                 goto out;
-            p.runs[p.n_runs++] = (struct gap_run){v, cond, GAP_RUN_RESTITUTION,
-                                                  o->restitution_grid[k]};
+            for (int q = 0; q < o->restitution_replicates; q++)
+                p.runs[p.n_runs++] = (struct gap_run){
+                    replicate_spec(&v, q), cond, GAP_RUN_RESTITUTION,
+                    o->restitution_grid[k], q};
         }
     }
     *out = p;
@@ -319,11 +369,26 @@ struct axis {
     double lev[2]; /* smoothing leverage p / conditions (power, CF), or 1 */
 };
 
+/* The replicates of one planned point (baseline or re-run value). */
+struct pt {
+    enum gap_run_kind kind;
+    double value;
+    int n;                 /* replicates */
+    double sum_l[2];       /* sum of ln P, ln CF */
+    double sum_s2[2];      /* sum of squared relative batch-means errors */
+    double mean[2], se[2]; /* log mean, calibrated relative error */
+};
+
+#define PTS_MAX (1 + 2 * GAP_GRID_MAX)
+
 struct cond {
     double n_rpm, d_mm, phi;
     struct gap_dem base;
-    double p_se_rel, cf_se_rel; /* with the floor */
-    double base_mu, base_e;     /* the baseline's friction, restitution */
+    double p_se_rel, cf_se_rel; /* of the baseline mean, calibrated */
+    int n_base;                 /* baseline replicates in the mean */
+    int n_pts;
+    struct pt pts[PTS_MAX];
+    double base_mu, base_e; /* the baseline's friction, restitution */
     struct axis fric, rest;
 };
 
@@ -672,17 +737,19 @@ static double chi2_sf(double chi2, int dof)
     return dof > 0 ? gamma_q(0.5 * dof, 0.5 * chi2) : 1.0;
 }
 
+#define WLS_COLS_MAX 8
+
 /*
- * Weighted least squares y ~ X beta for at most 5 columns (normal
- * equations, Gauss-Jordan with partial pivoting; the columns are centred
- * and few). cov gets (X^T W X)^-1. Returns 0, or -1 when singular.
+ * Weighted least squares y ~ X beta for at most WLS_COLS_MAX columns
+ * (normal equations, Gauss-Jordan with partial pivoting; the columns are
+ * centred and few). cov gets (X^T W X)^-1. Returns 0, or -1 when singular.
  */
 static int wls(size_t n, size_t k, const double *x, const double *y,
                const double *w, double *beta, double *cov)
 {
-    double a[5][10];
+    double a[WLS_COLS_MAX][2 * WLS_COLS_MAX];
 
-    if (k > 5)
+    if (k > WLS_COLS_MAX)
         return -1;
 
     for (size_t r = 0; r < k; r++) {
@@ -968,11 +1035,49 @@ static int cmp_score(const void *a, const void *b)
     return (int)x->effect - (int)y->effect;
 }
 
-/* Fill conds[] from the plan's results. */
+/* Relative batch-means standard error of a result, with the floor. */
+static double rel_se(double se, double v, double floor)
+{
+    return fmax(floor, (isfinite(se) ? se : 0.0) / v);
+}
+
+/* The point of run's kind and value in its condition, added if new. */
+static struct pt *cond_pt(struct cond *c, const struct gap_run *run)
+{
+    for (int i = 0; i < c->n_pts; i++)
+        if (c->pts[i].kind == run->kind &&
+            (run->kind == GAP_RUN_BASE || c->pts[i].value == run->value))
+            return &c->pts[i];
+    if (c->n_pts == PTS_MAX)
+        return NULL;
+    struct pt *p = &c->pts[c->n_pts++];
+    memset(p, 0, sizeof *p);
+    p->kind = run->kind;
+    p->value = run->value;
+    return p;
+}
+
+/*
+ * Fill conds[] from the plan's results. Each planned point (the baseline,
+ * every re-run value) is the mean of its replicates in log space (the
+ * geometric mean). Their spread calibrates the batch-means errors: with
+ * l_k the log result of replicate k of a point, m its mean and s_k its
+ * relative batch-means error,
+ *     F = sum_points sum_k (l_k - m)^2 / sum_points (R - 1) mean_k s_k^2
+ * (pooled over all points with R >= 2: the seed-to-seed variance over what
+ * the batch means claim), and every error is scaled by kappa = sqrt(max(1,
+ * F)); a point's error is kappa sqrt(mean_k s_k^2 / R). Batch means over a
+ * few revolutions miss the slow wandering of a small charge between flow
+ * patterns, which only another seed shows.
+ */
 static ms_err load_conds(const struct gap_plan *plan,
                          const struct ms_result *res, const struct gap_opts *o,
-                         struct cond *conds, char *msg, size_t msglen)
+                         struct cond *conds, double *kappa, char *msg,
+                         size_t msglen)
 {
+    size_t nc = plan->n_conditions;
+    double num[2] = {0.0, 0.0}, expect[2] = {0.0, 0.0};
+
     for (size_t r = 0; r < plan->n_runs; r++) {
         const struct gap_run *run = &plan->runs[r];
         const struct ms_result *x = &res[r];
@@ -987,68 +1092,187 @@ static ms_err load_conds(const struct gap_plan *plan,
                      r, x->power_drive_w, x->collision_frequency_hz);
             return MS_EINVAL;
         }
-        double sp = fmax(
-            o->sim_rel_floor,
-            (isfinite(x->stderr_.power_drive) ? x->stderr_.power_drive : 0.0) /
-                x->power_drive_w);
-        double scf =
-            fmax(o->sim_rel_floor, (isfinite(x->stderr_.collision_frequency_hz)
-                                        ? x->stderr_.collision_frequency_hz
-                                        : 0.0) /
-                                       x->collision_frequency_hz);
-        if (run->kind == GAP_RUN_BASE) {
+        struct pt *p = cond_pt(c, run);
+        if (p == NULL) {
+            snprintf(msg, msglen,
+                     "plan: too many re-run values at one "
+                     "condition");
+            return MS_EINVAL;
+        }
+        double s[2] = {
+            rel_se(x->stderr_.power_drive, x->power_drive_w, o->sim_rel_floor),
+            rel_se(x->stderr_.collision_frequency_hz, x->collision_frequency_hz,
+                   o->sim_rel_floor)};
+        p->sum_l[0] += log(x->power_drive_w);
+        p->sum_l[1] += log(x->collision_frequency_hz);
+        for (int q = 0; q < 2; q++)
+            p->sum_s2[q] += s[q] * s[q];
+        p->n++;
+        if (run->kind == GAP_RUN_BASE && p->n == 1) {
             c->n_rpm = run->spec.speed_rpm;
             c->d_mm = run->spec.media_diameter_mm;
             c->phi = isfinite(run->spec.filling_ratio) ? run->spec.filling_ratio
                                                        : NAN;
-            c->base.p_drive = x->power_drive_w;
-            c->base.cf = x->collision_frequency_hz;
-            c->p_se_rel =
-                fmax(o->sim_rel_floor,
-                     (isfinite(x->stderr_.power_drive) ? x->stderr_.power_drive
-                                                       : 0.0) /
-                         x->power_drive_w);
-            c->cf_se_rel = fmax(o->sim_rel_floor,
-                                (isfinite(x->stderr_.collision_frequency_hz)
-                                     ? x->stderr_.collision_frequency_hz
-                                     : 0.0) /
-                                    x->collision_frequency_hz);
-            c->base.p_drive_se = c->p_se_rel * c->base.p_drive;
             c->base_mu = run->spec.contact.static_friction;
             c->base_e = run->spec.contact.restitution;
-            c->base.cf_se = c->cf_se_rel * c->base.cf;
-            axis_add(&c->fric, run->spec.contact.static_friction,
-                     x->power_drive_w, x->collision_frequency_hz, sp, scf);
-            axis_add(&c->rest, run->spec.contact.restitution, x->power_drive_w,
-                     x->collision_frequency_hz, sp, scf);
-        } else if (run->kind == GAP_RUN_FRICTION) {
-            axis_add(&c->fric, run->value, x->power_drive_w,
-                     x->collision_frequency_hz, sp, scf);
-        } else if (run->kind == GAP_RUN_RESTITUTION) {
-            axis_add(&c->rest, run->value, x->power_drive_w,
-                     x->collision_frequency_hz, sp, scf);
+        }
+    }
+    for (size_t r = 0; r < plan->n_runs; r++) {
+        const struct gap_run *run = &plan->runs[r];
+        const struct pt *p = cond_pt(&conds[run->condition], run);
+        if (p->n < 2)
+            continue;
+        double d[2] = {log(res[r].power_drive_w) - p->sum_l[0] / p->n,
+                       log(res[r].collision_frequency_hz) - p->sum_l[1] / p->n};
+        for (int q = 0; q < 2; q++)
+            num[q] += d[q] * d[q];
+    }
+    for (size_t i = 0; i < nc; i++)
+        for (int j = 0; j < conds[i].n_pts; j++) {
+            const struct pt *p = &conds[i].pts[j];
+            for (int q = 0; q < 2 && p->n >= 2; q++)
+                expect[q] += (p->n - 1) * p->sum_s2[q] / p->n;
+        }
+    for (int q = 0; q < 2; q++)
+        kappa[q] = expect[q] > 0.0 ? sqrt(fmax(1.0, num[q] / expect[q])) : 1.0;
+    for (size_t i = 0; i < nc; i++) {
+        struct cond *c = &conds[i];
+        const struct pt *b = NULL;
+        for (int j = 0; j < c->n_pts; j++) {
+            struct pt *p = &c->pts[j];
+            for (int q = 0; q < 2; q++) {
+                p->mean[q] = p->sum_l[q] / p->n;
+                p->se[q] = kappa[q] * sqrt(p->sum_s2[q] / p->n / p->n);
+            }
+            if (p->kind == GAP_RUN_BASE)
+                b = p;
+        }
+        if (b == NULL) {
+            snprintf(msg, msglen, "plan: condition %zu has no baseline run", i);
+            return MS_EINVAL;
+        }
+        c->n_base = b->n;
+        c->base.p_drive = exp(b->mean[0]);
+        c->base.cf = exp(b->mean[1]);
+        c->p_se_rel = b->se[0];
+        c->cf_se_rel = b->se[1];
+        c->base.p_drive_se = c->p_se_rel * c->base.p_drive;
+        c->base.cf_se = c->cf_se_rel * c->base.cf;
+        axis_add(&c->fric, c->base_mu, c->base.p_drive, c->base.cf, c->p_se_rel,
+                 c->cf_se_rel);
+        axis_add(&c->rest, c->base_e, c->base.p_drive, c->base.cf, c->p_se_rel,
+                 c->cf_se_rel);
+        for (int j = 0; j < c->n_pts; j++) {
+            const struct pt *p = &c->pts[j];
+            if (p->kind == GAP_RUN_FRICTION || p->kind == GAP_RUN_RESTITUTION)
+                axis_add(p->kind == GAP_RUN_FRICTION ? &c->fric : &c->rest,
+                         p->value, exp(p->mean[0]), exp(p->mean[1]), p->se[0],
+                         p->se[1]);
         }
     }
     return MS_OK;
 }
 
 /*
+ * Trend bases for smoothing a re-run signature across conditions, simplest
+ * first. Every basis has a constant and ln n, ln d when they vary; then
+ *   TREND_QUADRATIC  phi and phi^2 (phi^2 with >= 3 fillings),
+ *   TREND_LEVELS     one level per filling (>= 3 fillings; a filling run
+ *                    at one condition only is not smoothed there): the
+ *                    flow regime, and with it how a
+ *                    contact parameter acts, changes with the filling in
+ *                    steps that no low polynomial follows (restitution's
+ *                    collision-frequency signature on the Emax: -25 % at
+ *                    0.1, about 0 at 0.2, -5 % at 0.3, README.md).
+ * Fills x (nc rows of *k columns); returns 0, or -1 when the basis does
+ * not apply to these conditions.
+ */
+enum trend { TREND_QUADRATIC = 0, TREND_LEVELS, TREND_COUNT };
+
+#define FILL_LEVELS_MAX (WLS_COLS_MAX - 3)
+
+static int trend_basis(const struct cond *conds, size_t nc, enum trend t,
+                       double *x, size_t *k)
+{
+    double lo[3], hi[3], lev[FILL_LEVELS_MAX];
+    int use[3], nlev = 0;
+
+    for (int v = 0; v < 3; v++) {
+        lo[v] = INFINITY;
+        hi[v] = -INFINITY;
+        for (size_t c = 0; c < nc; c++) {
+            double val = v == 0   ? log(conds[c].n_rpm)
+                         : v == 1 ? log(conds[c].d_mm)
+                                  : conds[c].phi;
+            lo[v] = fmin(lo[v], val);
+            hi[v] = fmax(hi[v], val);
+        }
+        use[v] = isfinite(lo[v]) && isfinite(hi[v]) && hi[v] - lo[v] > 1e-9;
+    }
+    for (size_t c = 0; c < nc && use[2]; c++) {
+        int j = 0;
+        while (j < nlev && fabs(lev[j] - conds[c].phi) > 1e-9)
+            j++;
+        if (j == nlev) {
+            if (nlev == FILL_LEVELS_MAX) {
+                if (t == TREND_LEVELS)
+                    return -1;
+                continue;
+            }
+            lev[nlev++] = conds[c].phi;
+        }
+    }
+    if (t == TREND_LEVELS && nlev < 3)
+        return -1;
+    *k = 1 + (size_t)use[0] + (size_t)use[1];
+    if (t == TREND_QUADRATIC)
+        *k += (size_t)use[2] + (size_t)(use[2] && nlev >= 3);
+    else
+        *k += (size_t)nlev - 1;
+    if (*k > WLS_COLS_MAX || nc < 2 * *k)
+        return -1;
+    for (size_t c = 0; c < nc; c++) {
+        double *row = &x[c * *k];
+        double dphi = conds[c].phi - 0.25;
+        size_t col = 0;
+        row[col++] = 1.0;
+        if (use[0])
+            row[col++] = log(conds[c].n_rpm / GAP_N_REF_RPM);
+        if (use[1])
+            row[col++] = log(conds[c].d_mm / 10.0);
+        if (t == TREND_QUADRATIC) {
+            if (use[2])
+                row[col++] = dphi;
+            if (use[2] && nlev >= 3)
+                row[col++] = dphi * dphi;
+        } else {
+            for (int j = 1; j < nlev; j++)
+                row[col++] = fabs(conds[c].phi - lev[j]) < 1e-9 ? 1.0 : 0.0;
+        }
+    }
+    return 0;
+}
+
+/*
  * Smooth the re-run signatures of one axis across conditions: for every
  * re-run value, the log change against the condition's own baseline is
- * replaced by its least-squares fit on [1, ln n, ln d, phi, phi^2] (the
- * columns with spread). Independent DEM noise in every re-run would
- * otherwise let a one-parameter candidate pick, condition by condition,
- * whichever realisation lies closest to the data (a look-elsewhere
- * effect). Skipped unless every condition has the same axis and there are
- * at least twice as many conditions as columns. Returns the number of
- * columns used (the leverage p of the fit, 0 when not smoothed).
+ * replaced by its least-squares fit on the simplest trend basis
+ * (trend_basis) that describes it within the runs' own errors (reduced
+ * chi^2 <= 2). Independent DEM noise in every re-run would otherwise let a
+ * one-parameter candidate pick, condition by condition, whichever
+ * realisation lies closest to the data (a look-elsewhere effect), and
+ * would carry a single run's scatter into every prediction. A signature
+ * no basis describes (friction's, which changes sign with filling and
+ * media) keeps its raw values. Skipped unless every condition has the
+ * same axis. Returns 1 when some signature was smoothed.
  */
-static size_t smooth_axis(struct cond *conds, size_t nc, int which)
+static int smooth_axis(struct cond *conds, size_t nc, int which)
 {
-    double x[GAP_MEAS_MAX * 5], y[GAP_MEAS_MAX], w[GAP_MEAS_MAX];
-    double beta[5], cov[25];
-    int use[4] = {0, 0, 0, 0};
-    size_t k = 1;
+    double x[TREND_COUNT][GAP_MEAS_MAX * WLS_COLS_MAX];
+    double y[GAP_MEAS_MAX], w[GAP_MEAS_MAX];
+    double beta[WLS_COLS_MAX], cov[WLS_COLS_MAX * WLS_COLS_MAX];
+    size_t kt[TREND_COUNT];
+    int ok[TREND_COUNT], any = 0;
 
     if (nc < 2 || nc > GAP_MEAS_MAX)
         return 0;
@@ -1063,45 +1287,10 @@ static size_t smooth_axis(struct cond *conds, size_t nc, int which)
             if (a->x[j] != a0->x[j])
                 return 0;
     }
-    /* Which columns vary: ln n, ln d, phi, and phi^2 with >= 3 fillings. */
-    double phis[3];
-    int nphi = 0;
-    for (int v = 0; v < 3; v++) {
-        double lo = INFINITY, hi = -INFINITY;
-        for (size_t c = 0; c < nc; c++) {
-            double val = v == 0   ? log(conds[c].n_rpm)
-                         : v == 1 ? log(conds[c].d_mm)
-                                  : conds[c].phi;
-            lo = fmin(lo, val);
-            hi = fmax(hi, val);
-        }
-        use[v] = isfinite(lo) && isfinite(hi) && hi - lo > 1e-9;
-    }
-    for (size_t c = 0; c < nc && nphi < 3 && use[2]; c++) {
-        int seen = 0;
-        for (int j = 0; j < nphi; j++)
-            seen |= fabs(phis[j] - conds[c].phi) < 1e-9;
-        if (!seen)
-            phis[nphi++] = conds[c].phi;
-    }
-    use[3] = nphi >= 3;
-    for (int v = 0; v < 4; v++)
-        k += (size_t)use[v];
-    if (nc < 2 * k)
-        return 0;
-    for (size_t c = 0; c < nc; c++) {
-        size_t col = 0;
-        x[c * k + col++] = 1.0;
-        if (use[0])
-            x[c * k + col++] = log(conds[c].n_rpm / GAP_N_REF_RPM);
-        if (use[1])
-            x[c * k + col++] = log(conds[c].d_mm / 10.0);
-        if (use[2])
-            x[c * k + col++] = conds[c].phi - 0.25;
-        if (use[3])
-            x[c * k + col++] = (conds[c].phi - 0.25) * (conds[c].phi - 0.25);
+    for (int t = 0; t < TREND_COUNT; t++)
+        ok[t] = trend_basis(conds, nc, (enum trend)t, x[t], &kt[t]) == 0;
+    for (size_t c = 0; c < nc; c++)
         w[c] = 1.0;
-    }
     double bval = which ? conds[0].base_e : conds[0].base_mu;
     int base = -1;
     for (int i = 0; i < a0->n; i++)
@@ -1121,36 +1310,38 @@ static size_t smooth_axis(struct cond *conds, size_t nc, int which)
                 double *ly = q ? a->lcf : a->lp;
                 y[c] = ly[j] - ly[base];
             }
-            if (wls(nc, k, x, y, w, beta, cov) != 0)
-                return 0;
-            /* Only a signature the trend describes within the runs' own
-             * errors is smoothed (reduced chi^2 <= 2); a structured one
-             * (friction's, which changes sign with filling and media)
-             * keeps its raw values. */
-            double chi = 0.0;
-            for (size_t c = 0; c < nc; c++) {
-                struct axis *a = which ? &conds[c].rest : &conds[c].fric;
-                const double *se = q ? a->scf : a->sp;
-                double f = 0.0;
-                for (size_t i = 0; i < k; i++)
-                    f += x[c * k + i] * beta[i];
-                chi += (y[c] - f) * (y[c] - f) /
-                       (se[j] * se[j] + se[base] * se[base]);
-            }
-            if (chi > 2.0 * (double)(nc - k))
-                continue;
-            for (size_t c = 0; c < nc; c++) {
-                struct axis *a = which ? &conds[c].rest : &conds[c].fric;
-                double *ly = q ? a->lcf : a->lp;
-                double f = 0.0;
-                for (size_t i = 0; i < k; i++)
-                    f += x[c * k + i] * beta[i];
-                ly[j] = ly[base] + f;
-                a->lev[q] = (double)k / (double)nc;
+            for (int t = 0; t < TREND_COUNT; t++) {
+                size_t k = kt[t];
+                const double *xt = x[t];
+                if (!ok[t] || wls(nc, k, xt, y, w, beta, cov) != 0)
+                    continue;
+                double chi = 0.0;
+                for (size_t c = 0; c < nc; c++) {
+                    struct axis *a = which ? &conds[c].rest : &conds[c].fric;
+                    const double *se = q ? a->scf : a->sp;
+                    double f = 0.0;
+                    for (size_t i = 0; i < k; i++)
+                        f += xt[c * k + i] * beta[i];
+                    chi += (y[c] - f) * (y[c] - f) /
+                           (se[j] * se[j] + se[base] * se[base]);
+                }
+                if (chi > 2.0 * (double)(nc - k))
+                    continue;
+                for (size_t c = 0; c < nc; c++) {
+                    struct axis *a = which ? &conds[c].rest : &conds[c].fric;
+                    double *ly = q ? a->lcf : a->lp;
+                    double f = 0.0;
+                    for (size_t i = 0; i < k; i++)
+                        f += xt[c * k + i] * beta[i];
+                    ly[j] = ly[base] + f;
+                    a->lev[q] = (double)k / (double)nc;
+                }
+                any = 1;
+                break;
             }
         }
     }
-    return k;
+    return any;
 }
 
 /*
@@ -1194,20 +1385,29 @@ static double effect_lambda(const struct ctx *c, const struct cond *conds,
             m->value = v;
         }
         if (e == GAP_EFFECT_FRICTION || e == GAP_EFFECT_DAMPING) {
-            /* Expected chi^2 of the signature's own noise: base and
-             * re-run each carry the simulation's relative error. */
+            /* Expected chi^2 of the signature's own noise: the re-run
+             * points' errors (their mean square) and the baseline's. */
             struct ctx c0 = *c;
             struct mres r;
             struct gap_state neutral;
             gap_state_neutral(&neutral);
             meas_resid(&c0, i, &neutral, c->z, &r);
-            double se = m->observable == GAP_OBS_COLLISION_FREQ ? cd->cf_se_rel
-                                                                : cd->p_se_rel;
+            int q = m->observable == GAP_OBS_COLLISION_FREQ;
+            double se = q ? cd->cf_se_rel : cd->p_se_rel;
             const struct axis *ax =
                 e == GAP_EFFECT_FRICTION ? &cd->fric : &cd->rest;
-            double lev =
-                ax->lev[m->observable == GAP_OBS_COLLISION_FREQ ? 1 : 0];
-            noise += lev * 2.0 * se * se / (r.sigma_log * r.sigma_log);
+            double bval = e == GAP_EFFECT_FRICTION ? cd->base_mu : cd->base_e;
+            double rr = 0.0;
+            int nrr = 0;
+            for (int j = 0; j < ax->n; j++)
+                if (ax->x[j] != bval) {
+                    double sj = q ? ax->scf[j] : ax->sp[j];
+                    rr += sj * sj;
+                    nrr++;
+                }
+            if (nrr > 0)
+                rr /= nrr;
+            noise += ax->lev[q] * (rr + se * se) / (r.sigma_log * r.sigma_log);
         }
     }
     struct ctx cp = *c;
@@ -1255,7 +1455,7 @@ ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
     if (!conds || !all || !pred || !z || !raw_err || !hb || !hcount || !rep.per)
         goto out;
     memset(all, 1, n);
-    err = load_conds(plan, results, o, conds, msg, msglen);
+    err = load_conds(plan, results, o, conds, rep.sim_se_scale, msg, msglen);
     if (err != MS_OK)
         goto out;
     err = MS_ENOMEM;

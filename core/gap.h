@@ -13,10 +13,11 @@
  *     (caller runs them: ms_run, a job queue, a cache ...)
  *     gap_diagnose(set, plan, results) -> the report
  *
- * The plan is one baseline run per distinct condition plus a few re-runs
- * at other static-friction and restitution values (gap_opts grids), which
- * the friction_mismatch and powder_damping candidates interpolate in; 12
- * conditions need 12 x (1 + grid sizes) runs, tens, not hundreds.
+ * The plan is a few baseline runs (seeds) per distinct condition plus a
+ * few re-runs at other static-friction and restitution values (gap_opts
+ * grids), which the friction_mismatch and powder_damping candidates
+ * interpolate in; 12 conditions need 12 x (replicates + grid sizes x
+ * their replicates) runs, tens, not hundreds (108 with the defaults).
  *
  * The virtual lab (gap_vlab_*) makes experiment sets from DEM results plus
  * one effect plus noise; the effect is kept in a separate truth record and
@@ -126,7 +127,8 @@ struct gap_run {
     struct ms_spec spec; /* resolved; run it as it is */
     size_t condition;    /* index into the plan's conditions */
     enum gap_run_kind kind;
-    double value; /* friction or restitution of the re-run */
+    double value;  /* friction or restitution of the re-run */
+    int replicate; /* baseline: 0 .. replicates-1 (seed + replicate) */
 };
 
 struct gap_plan {
@@ -151,17 +153,32 @@ struct gap_opts {
      * warmup_rev x 0.1 / filling above (a sparse charge takes a few
      * revolutions to reach its steady motion, a dense one less); and a
      * measuring window of at least measure_media_s / media_count seconds
-     * (few media are cheap per simulated second and noisy per second). */
+     * (few media are cheap per simulated second and noisy per second) and
+     * of measure_rev revolutions at filling <= 0.1, measure_rev x 0.1 /
+     * filling above (a sparse charge at low speed fluctuates over many
+     * revolutions). */
     double warmup_rev;
     double measure_media_s;
+    double measure_rev;
     /* Relative floor on the simulation's standard error (short windows'
      * batch means are optimistic). */
     double sim_rel_floor;
+    /* Runs per planned point, seeds seed, seed + 1, ... (1 to
+     * GAP_REPLICATES_MAX each): of every baseline, of every friction and of
+     * every restitution re-run value. A point is the mean of its
+     * replicates; their spread, pooled over all points, calibrates the
+     * batch-means standard errors of every run (gap.c, load_conds). */
+    int replicates;
+    int friction_replicates;
+    int restitution_replicates;
 };
 
+#define GAP_REPLICATES_MAX 8
+
 /* Defaults: friction {0.25, 0.40}, restitution {0.20, 0.33}, windows
- * kept but warm-up >= 5 revolutions (filling <= 0.1) and window >= 24
- * media-seconds, floor 0.01. */
+ * kept but warm-up >= 5 revolutions and window >= 20 revolutions (filling
+ * <= 0.1) and >= 48 media-seconds, floor 0.01, replicates 3 (baseline),
+ * 1 (friction), 2 (restitution). */
 void gap_opts_defaults(struct gap_opts *opts);
 
 /*
@@ -266,6 +283,11 @@ struct gap_report {
     /* 1 when the friction [0] / restitution [1] re-run signatures were
      * smoothed across conditions (gap.c, smooth_axis). */
     int smoothed[2];
+    /* Seed-to-seed scatter of the baseline replicates over what their
+     * batch-means standard errors say, power [0] and collision frequency
+     * [1], pooled over the conditions; >= 1, and every run's standard
+     * error was multiplied by it. 1 with one replicate. */
+    double sim_se_scale[2];
     /* holdout */
     int holdout_given; /* 1: flags of the set; 0: leave-one-group-out */
     int n_folds;

@@ -137,6 +137,7 @@ ms_err gap_vlab_plan(const struct gap_set *design, enum gap_effect effect,
     gap_opts_defaults(&o);
     o.n_friction = 0;
     o.n_restitution = 0;
+    o.replicates = 1;
     /* The reality is the lab, whose readings average over minutes: its
      * runs carry less sampling noise than the diagnosis' own (twice the
      * media-seconds; the design's windows should be longer too). */

@@ -35,18 +35,11 @@ foreach(part RANGE ${MS_GAP_LAST})
                        FIXTURES_SETUP gap_dem LABELS "gap;dem" TIMEOUT 900)
 endforeach()
 foreach(c ${MS_GAP_CASES})
-  add_test(NAME gap_dem_${c} COMMAND test_gap_dem check ${MS_GAP_CACHE} ${c})
+  add_test(NAME gap_dem_${c} COMMAND test_gap_dem check ${MS_GAP_CACHE} ${c}
+                                     ${MS_GAP_REDUCED})
   set_tests_properties(gap_dem_${c} PROPERTIES FIXTURES_REQUIRED gap_dem
                        LABELS "gap;dem" TIMEOUT 120)
 endforeach()
-# Known open (README.md, gap diagnosis, "Limits"): restitution 0.47 -> 0.25 is named
-# and placed but shrunk only 67 % (< 70 %): what is left after the fit is
-# the DEM's own collision-frequency scatter (3-5 % per 0.4-0.8 s run, in
-# the reality and in the re-runs) and the power meter's 2 %. Shown as
-# "Not Run (Disabled)" rather than hidden.
-if(TEST gap_dem_powder_damping)
-  set_tests_properties(gap_dem_powder_damping PROPERTIES DISABLED TRUE)
-endif()
 
 # Malformed sets through the command: the message names the field. (The
 # exit status is 2; PASS_REGULAR_EXPRESSION checks the text.)

@@ -8,12 +8,18 @@
  *
  *     test_gap_dem fill PREFIX PART NPARTS [reduced]
  *                  run this part's share of what PREFIX.* lacks
- *     test_gap_dem check PREFIX CASE   diagnose one case from PREFIX.*
+ *     test_gap_dem check PREFIX CASE [reduced]
+ *                  diagnose one case from PREFIX.*
  *
  * `check` never runs the DEM: a missing entry is a test failure, so the
  * fixtures' cost is paid once. The jobs are split between the parts by
  * estimated cost, so `ctest -j2` runs two equal halves on two cores.
- * `reduced` (sanitizer builds) plans only the cases marked so.
+ * `reduced` (sanitizer builds) plans only the cases marked so, with a
+ * lighter diagnosis plan. For a study over virtual-lab seeds, MS_GAP_SEED
+ * sets the seed (default 11) and MS_GAP_ONLY limits `fill` to one case:
+ *
+ *     MS_GAP_SEED=13 MS_GAP_ONLY=powder_damping test_gap_dem fill P 0 1
+ *     MS_GAP_SEED=13 test_gap_dem check P powder_damping
  *
  * Cache lines: "<spec key> <P_drive> <se> <CF> <se>"; the key prints every
  * field of the resolved spec with %.17g, so equal specs share one entry.
@@ -102,8 +108,15 @@ static const struct tcase cases[] = {
      1},
 };
 
-#define NCASES          (sizeof cases / sizeof cases[0])
-#define VLAB_SEED       11
+#define NCASES (sizeof cases / sizeof cases[0])
+
+/* The virtual lab's seed: 11, or MS_GAP_SEED for a study over seeds. */
+static uint64_t vlab_seed(void)
+{
+    const char *s = getenv("MS_GAP_SEED");
+    return s ? strtoull(s, NULL, 10) : 11u;
+}
+#define VLAB_SEED       vlab_seed()
 #define CACHE_PARTS_MAX 8 /* part files PREFIX.0 ... */
 
 /* ------------------------------------------------------------ cache */
@@ -204,7 +217,7 @@ static void case_params(const struct tcase *t, double *p)
 /* Runs of one case: its reality (vlab plan) and its diagnosis plan. */
 static int case_plans(const struct tcase *t, struct gap_set *design,
                       struct gap_plan *truth, struct gap_plan *diag,
-                      struct gap_opts *o)
+                      struct gap_opts *o, int reduced)
 {
     char msg[256];
     double p[GAP_PARAM_MAX];
@@ -213,6 +226,14 @@ static int case_plans(const struct tcase *t, struct gap_set *design,
     case_params(t, p);
     gap_opts_defaults(o);
     o->measure_s = DIAG_MEASURE_S;
+    if (reduced) {
+        /* Sanitizer builds: a light plan (drive losses and noise alone do
+         * not need the precise re-runs), still with replicates. */
+        o->replicates = 2;
+        o->restitution_replicates = 1;
+        o->measure_media_s = 24.0;
+        o->measure_rev = 0.0;
+    }
     if (gap_vlab_design(design, obs, &dem_time, msg, sizeof msg) != MS_OK ||
         gap_vlab_plan(design, t->effect, p, VLAB_SEED, truth, msg,
                       sizeof msg) != MS_OK ||
@@ -270,7 +291,11 @@ static int fill(const char *prefix, int part, int nparts, int reduced)
         struct gap_opts o;
         if (reduced && !cases[k].reduced)
             continue;
-        if (case_plans(&cases[k], &design, &plans[0], &plans[1], &o) != 0)
+        if (getenv("MS_GAP_ONLY") &&
+            strcmp(getenv("MS_GAP_ONLY"), cases[k].name))
+            continue;
+        if (case_plans(&cases[k], &design, &plans[0], &plans[1], &o, reduced) !=
+            0)
             return 1;
         for (int p = 0; p < 2; p++)
             for (size_t r = 0; r < plans[p].n_runs; r++) {
@@ -362,7 +387,7 @@ static int lookup(struct cache *c, const struct gap_plan *p,
     return 0;
 }
 
-static int check(const char *path, const char *name)
+static int check(const char *path, const char *name, int reduced)
 {
     const struct tcase *t = NULL;
     struct cache c = {NULL, 0, 0};
@@ -382,7 +407,7 @@ static int check(const char *path, const char *name)
         return 1;
     }
     cache_load_parts(&c, path);
-    if (case_plans(t, &set, &truth, &diag, &o) != 0)
+    if (case_plans(t, &set, &truth, &diag, &o, reduced) != 0)
         return 1;
     struct ms_result *rt = calloc(truth.n_runs, sizeof *rt);
     struct ms_result *rd = calloc(diag.n_runs, sizeof *rd);
@@ -405,13 +430,15 @@ static int check(const char *path, const char *name)
             "%s: %zu measurements, %zu conditions, %zu diagnosis runs\n"
             "  rms %.3f bias %.3f chi2 %.1f/%d significant %d\n"
             "  cause %s, location %s, held-out %.4f -> %.4f, shrink %.2f\n"
-            "  smoothed signatures: friction %d, restitution %d\n  %s\n",
+            "  smoothed signatures: friction %d, restitution %d; seed scatter "
+            "over batch means x%.2f (power), x%.2f (CF)\n  %s\n",
             name, set.n, diag.n_conditions, diag.n_runs, rep.rms_log,
             rep.bias_log, rep.chi2, rep.dof, rep.significant,
             rep.cause >= 0 ? gap_effect_name((enum gap_effect)rep.cause)
                            : "none",
             gap_location_name(rep.location), rep.rms_before, rep.rms_after,
-            rep.shrink, rep.smoothed[0], rep.smoothed[1], rep.summary);
+            rep.shrink, rep.smoothed[0], rep.smoothed[1], rep.sim_se_scale[0],
+            rep.sim_se_scale[1], rep.summary);
     for (int i = 0; i < rep.n_candidates; i++) {
         const struct gap_candidate *cd = &rep.cand[i];
         fprintf(stderr,
@@ -468,14 +495,15 @@ int main(int argc, char **argv)
         return fill(argv[2], part, nparts,
                     argc >= 6 && strcmp(argv[5], "reduced") == 0);
     }
-    if (argc == 4 && strcmp(argv[1], "check") == 0)
-        return check(argv[2], argv[3]);
+    if ((argc == 4 || argc == 5) && strcmp(argv[1], "check") == 0)
+        return check(argv[2], argv[3],
+                     argc == 5 && strcmp(argv[4], "reduced") == 0);
     if (argc == 2 && strcmp(argv[1], "list") == 0) {
         for (size_t k = 0; k < NCASES; k++)
             printf("%s %d\n", cases[k].name, cases[k].reduced);
         return 0;
     }
     fprintf(stderr, "usage: test_gap_dem fill PREFIX PART NPARTS [reduced] | "
-                    "check PREFIX CASE | list\n");
+                    "check PREFIX CASE [reduced] | list\n");
     return 2;
 }

@@ -202,18 +202,83 @@ static void test_scale_factor(void)
     gap_set_cleanup(&set);
 }
 
-/* Runs: one baseline per distinct condition plus the re-run grids. */
+/* Runs: per distinct condition 3 baseline seeds, 2 friction re-runs, 2
+ * restitution values x 2 seeds; replicates differ in the seed only. */
 static void test_plan_size(void)
 {
     struct gap_set set;
     struct gap_report rep;
+    struct gap_opts o;
+    struct gap_plan plan;
+    char msg[256];
     size_t runs = 0;
 
     make_set(GAP_EFFECT_DAMPING, NULL, 0, 7, &set); /* 24 measurements */
     CHECK(set.n == 24);
     CHECK(diagnose(&set, &rep, &runs) == 0);
-    CHECK(runs == 12 * 5);
+    CHECK(runs == 12 * (3 + 2 + 2 * 2));
     gap_report_cleanup(&rep);
+    gap_opts_defaults(&o);
+    CHECK(gap_plan_make(&set, &o, &plan, msg, sizeof msg) == MS_OK);
+    for (size_t r = 0; r + 1 < plan.n_runs; r++) {
+        const struct gap_run *a = &plan.runs[r], *b = &plan.runs[r + 1];
+        if (a->condition != b->condition || a->kind != b->kind ||
+            a->value != b->value)
+            continue;
+        struct ms_spec sb = b->spec;
+        CHECK(b->replicate == a->replicate + 1);
+        CHECK(sb.seed == a->spec.seed + 1);
+        sb.seed = a->spec.seed;
+        CHECK(memcmp(&sb, &a->spec, sizeof sb) == 0);
+    }
+    gap_plan_cleanup(&plan);
+    o.replicates = 0;
+    CHECK(gap_plan_make(&set, &o, &plan, msg, sizeof msg) == MS_EINVAL);
+    CHECK(strstr(msg, "replicates") != NULL);
+    gap_set_cleanup(&set);
+}
+
+/*
+ * The seed-to-seed calibration: when the stated batch-means errors of
+ * power are a third of the true scatter (2 %, stated 0.67 %, floored to
+ * 1 %), the replicates must give a scale near 2; with honest errors,
+ * near 1.
+ */
+static void test_replicate_calibration(void)
+{
+    struct gap_set set;
+    struct gap_opts o;
+    struct gap_plan plan;
+    struct gap_report rep;
+    char msg[256];
+
+    make_set(GAP_EFFECT_DRIVE_LOSSES, NULL, 0, 3, &set);
+    gap_opts_defaults(&o);
+    o.replicates = 4;
+    CHECK(gap_plan_make(&set, &o, &plan, msg, sizeof msg) == MS_OK);
+    struct ms_result *res = calloc(plan.n_runs, sizeof *res);
+    for (int pass = 0; pass < 2; pass++) {
+        for (size_t r = 0; r < plan.n_runs; r++) {
+            synth_run(&plan.runs[r].spec, &res[r]);
+            if (pass == 1)
+                res[r].stderr_.power_drive /= 3.0;
+        }
+        CHECK(gap_diagnose(&set, &o, &plan, res, &rep, msg, sizeof msg) ==
+              MS_OK);
+        fprintf(stderr,
+                "  stated errors %s: seed scatter x%.2f (power), "
+                "x%.2f (CF)\n",
+                pass ? "/3" : "honest", rep.sim_se_scale[0],
+                rep.sim_se_scale[1]);
+        if (pass == 0)
+            CHECK(rep.sim_se_scale[0] >= 1.0 && rep.sim_se_scale[0] < 1.3);
+        else
+            CHECK(rep.sim_se_scale[0] > 1.6 && rep.sim_se_scale[0] < 2.5);
+        CHECK(rep.sim_se_scale[1] == 1.0); /* 0.5 % scatter, 1 % floor */
+        gap_report_cleanup(&rep);
+    }
+    free(res);
+    gap_plan_cleanup(&plan);
     gap_set_cleanup(&set);
 }
 
@@ -360,6 +425,7 @@ int main(void)
     RUN(test_newton_closed_form);
     RUN(test_malformed);
     RUN(test_plan_size);
+    RUN(test_replicate_calibration);
     RUN(test_drive_losses);
     RUN(test_heat_loss);
     RUN(test_pump_heat);
