@@ -111,12 +111,29 @@ static char *gap_column_text(sqlite3_stmt *st, int col, int *oom)
 
 /* ------------------------------------------------------------ options */
 
-static const char *const gap_window_keys[3] = {"settle_s", "warmup_s",
-                                               "measure_s"};
+/* The windows (null = the set's own) and then their floors (gap.h). */
+#define GAP_WINDOW_KEYS 6
+static const char *const gap_window_keys[GAP_WINDOW_KEYS] = {
+    "settle_s",   "warmup_s",        "measure_s",
+    "warmup_rev", "measure_media_s", "measure_rev"};
 
 static double *gap_window(struct gap_opts *o, int i)
 {
-    return i == 0 ? &o->settle_s : i == 1 ? &o->warmup_s : &o->measure_s;
+    double *const w[GAP_WINDOW_KEYS] = {&o->settle_s,        &o->warmup_s,
+                                        &o->measure_s,       &o->warmup_rev,
+                                        &o->measure_media_s, &o->measure_rev};
+    return w[i];
+}
+
+#define GAP_REPLICATE_KEYS 3
+static const char *const gap_replicate_keys[GAP_REPLICATE_KEYS] = {
+    "baseline", "friction", "restitution"};
+
+static int *gap_replicate(struct gap_opts *o, int i)
+{
+    int *const r[GAP_REPLICATE_KEYS] = {&o->replicates, &o->friction_replicates,
+                                        &o->restitution_replicates};
+    return r[i];
 }
 
 /* A re-run grid: 0..GAP_GRID_MAX finite numbers. 0 or -1 (field, msg). */
@@ -149,9 +166,12 @@ static int gap_grid_parse(const json_t *v, const char *field, double *grid,
 /*
  * The gap options of a request (may be NULL: the defaults) or of a stored
  * row: {"windows": {"settle_s", "warmup_s", "measure_s"} (seconds >= 0,
- * null = the set's own), "friction_grid": [...], "restitution_grid":
- * [...]}. Absent members keep gap_opts_defaults(). 0, or -1 with the
- * field (relative to "options") and a message.
+ * null = the set's own), "warmup_rev", "measure_media_s", "measure_rev"
+ * (the floors of gap.h, >= 0, null = none)}, "replicates": {"baseline",
+ * "friction", "restitution"} (1-8 seeds per point), "friction_grid":
+ * [...], "restitution_grid": [...]}. Absent members keep
+ * gap_opts_defaults(). 0, or -1 with the field (relative to "options")
+ * and a message.
  */
 static int gap_opts_parse(const json_t *o, struct gap_opts *out, char *efield,
                           size_t eflen, char *msg, size_t msglen)
@@ -168,7 +188,7 @@ static int gap_opts_parse(const json_t *o, struct gap_opts *out, char *efield,
     if (!json_is_object(o)) {
         snprintf(efield, eflen, "options");
         snprintf(msg, msglen,
-                 "expected an object (windows, friction_grid, "
+                 "expected an object (windows, replicates, friction_grid, "
                  "restitution_grid)");
         return -1;
     }
@@ -181,34 +201,72 @@ static int gap_opts_parse(const json_t *o, struct gap_opts *out, char *efield,
                 snprintf(efield, eflen, "options.windows");
                 snprintf(msg, msglen,
                          "expected {\"settle_s\", \"warmup_s\", "
-                         "\"measure_s\"}");
+                         "\"measure_s\", \"warmup_rev\", "
+                         "\"measure_media_s\", \"measure_rev\"}");
                 return -1;
             }
             json_object_foreach(v, wk, wv)
             {
                 int i = 0;
-                while (i < 3 && strcmp(gap_window_keys[i], wk) != 0)
+                while (i < GAP_WINDOW_KEYS && strcmp(gap_window_keys[i], wk))
                     i++;
-                if (i == 3) {
+                if (i == GAP_WINDOW_KEYS) {
                     snprintf(efield, eflen, "options.windows.%.60s", wk);
                     snprintf(msg, msglen,
-                             "unknown field (settle_s, warmup_s, "
-                             "measure_s)");
+                             "unknown field (settle_s, warmup_s, measure_s, "
+                             "warmup_rev, measure_media_s, measure_rev)");
                     return -1;
                 }
-                if (json_is_null(wv)) {
-                    *gap_window(&g, i) = NAN;
+                if (json_is_null(wv)) { /* the set's own; no floor */
+                    *gap_window(&g, i) = i < 3 ? NAN : 0.0;
                     continue;
                 }
                 double s = json_is_number(wv) ? json_number_value(wv) : NAN;
-                if (!isfinite(s) || s < 0.0 || (i == 2 && s <= 0.0)) {
+                if (!isfinite(s) || s < 0.0 || (i == 2 && s <= 0.0) ||
+                    (i >= 3 && s > 1e4)) {
                     snprintf(efield, eflen, "options.windows.%s",
                              gap_window_keys[i]);
-                    snprintf(msg, msglen, "expected seconds %s 0 (or null)",
-                             i == 2 ? ">" : ">=");
+                    snprintf(msg, msglen, "%s",
+                             i == 2  ? "expected seconds > 0 (or null)"
+                             : i < 3 ? "expected seconds >= 0 (or null)"
+                                     : "expected a number in [0, 1e4] (or "
+                                       "null: no floor)");
                     return -1;
                 }
                 *gap_window(&g, i) = s;
+            }
+        } else if (strcmp(key, "replicates") == 0) {
+            const char *rk;
+            json_t *rv;
+            if (!json_is_object(v)) {
+                snprintf(efield, eflen, "options.replicates");
+                snprintf(msg, msglen,
+                         "expected {\"baseline\", \"friction\", "
+                         "\"restitution\"}");
+                return -1;
+            }
+            json_object_foreach(v, rk, rv)
+            {
+                int i = 0;
+                while (i < GAP_REPLICATE_KEYS &&
+                       strcmp(gap_replicate_keys[i], rk))
+                    i++;
+                if (i == GAP_REPLICATE_KEYS) {
+                    snprintf(efield, eflen, "options.replicates.%.60s", rk);
+                    snprintf(msg, msglen,
+                             "unknown field (baseline, friction, "
+                             "restitution)");
+                    return -1;
+                }
+                if (!json_is_integer(rv) || json_integer_value(rv) < 1 ||
+                    json_integer_value(rv) > GAP_REPLICATES_MAX) {
+                    snprintf(efield, eflen, "options.replicates.%s",
+                             gap_replicate_keys[i]);
+                    snprintf(msg, msglen, "expected an integer 1 to %d",
+                             GAP_REPLICATES_MAX);
+                    return -1;
+                }
+                *gap_replicate(&g, i) = (int)json_integer_value(rv);
             }
         } else if (strcmp(key, "friction_grid") == 0) {
             if (gap_grid_parse(v, "options.friction_grid", g.friction_grid,
@@ -222,7 +280,7 @@ static int gap_opts_parse(const json_t *o, struct gap_opts *out, char *efield,
         } else {
             snprintf(efield, eflen, "options.%.60s", key);
             snprintf(msg, msglen,
-                     "unknown field (windows, friction_grid, "
+                     "unknown field (windows, replicates, friction_grid, "
                      "restitution_grid)");
             return -1;
         }
@@ -234,17 +292,21 @@ static int gap_opts_parse(const json_t *o, struct gap_opts *out, char *efield,
 /* The options with every default filled in (the stored, compared form). */
 static json_t *gap_opts_to_json(const struct gap_opts *o)
 {
-    json_t *w = json_object(), *fg = json_array(), *rg = json_array();
+    struct gap_opts g = *o;
+    json_t *w = json_object(), *r = json_object(), *fg = json_array(),
+           *rg = json_array();
 
-    for (int i = 0; i < 3; i++)
-        json_object_set_new(w, gap_window_keys[i],
-                            gap_num(*gap_window((struct gap_opts *)o, i)));
+    for (int i = 0; i < GAP_WINDOW_KEYS; i++)
+        json_object_set_new(w, gap_window_keys[i], gap_num(*gap_window(&g, i)));
+    for (int i = 0; i < GAP_REPLICATE_KEYS; i++)
+        json_object_set_new(r, gap_replicate_keys[i],
+                            json_integer(*gap_replicate(&g, i)));
     for (int i = 0; i < o->n_friction; i++)
         json_array_append_new(fg, json_real(o->friction_grid[i]));
     for (int i = 0; i < o->n_restitution; i++)
         json_array_append_new(rg, json_real(o->restitution_grid[i]));
-    return json_pack("{s:o,s:o,s:o}", "windows", w, "friction_grid", fg,
-                     "restitution_grid", rg);
+    return json_pack("{s:o,s:o,s:o,s:o}", "windows", w, "replicates", r,
+                     "friction_grid", fg, "restitution_grid", rg);
 }
 
 /* -------------------------------------------------------- experiments */

@@ -30,8 +30,12 @@ WINDOWS = {"settle_s": 0.01, "warmup_s": 0.03, "measure_s": 0.1}
 # One friction re-run per condition (the default grids would triple the
 # runs without adding to what is tested here); none in the sanitizer build.
 FRICTION = [] if SANITIZED else [0.3]
-OPTIONS = {"windows": WINDOWS, "friction_grid": FRICTION,
-           "restitution_grid": []}
+# Two seeds per baseline (one in the sanitizer build), and the plan's
+# window floors of the earlier defaults (short jobs).
+REPLICATES = 1 if SANITIZED else 2
+FLOORS = {"warmup_rev": 5.0, "measure_media_s": 24.0, "measure_rev": None}
+OPTIONS = {"windows": dict(WINDOWS, **FLOORS), "friction_grid": FRICTION,
+           "restitution_grid": [], "replicates": {"baseline": REPLICATES}}
 CONDITIONS = [(600, 10, 0.3), (900, 10, 0.2), (1200, 10, 0.1),
               (600, 7, 0.1), (900, 7, 0.2), (1200, 7, 0.1)]
 C1, C3 = 0.02, 2e-8  # hidden drive loss, W/rpm and W/rpm^3
@@ -129,6 +133,12 @@ def bad_requests(f, d):
     problem(f, d, "grid value", "POST", "/v1/diagnoses",
             {"experiment": good, "options": {"restitution_grid": [0.2, "x"]}},
             400, "options.restitution_grid[1]")
+    problem(f, d, "replicates", "POST", "/v1/diagnoses",
+            {"experiment": good, "options": {"replicates": {"baseline": 0}}},
+            400, "options.replicates.baseline")
+    problem(f, d, "floor", "POST", "/v1/diagnoses",
+            {"experiment": good, "options": {"windows": {"measure_rev": -2}}},
+            400, "options.windows.measure_rev")
     problem(f, d, "unknown option", "POST", "/v1/diagnoses",
             {"experiment": good, "options": {"seed": 3}}, 400,
             "options.seed")
@@ -234,19 +244,25 @@ def run(f, binary):
                              {"experiment_id": e["id"], "options": OPTIONS})
         f.check(st == 202 and h.get("location") ==
                 "/v1/diagnoses/%d" % g["id"], "diagnosis 202 + Location")
-        n_runs = len(CONDITIONS) * (1 + len(FRICTION))
+        n_runs = len(CONDITIONS) * (REPLICATES + len(FRICTION))
         f.check(len(g["runs"]) == n_runs and g["jobs"]["total"] == n_runs and
                 len(g["job_ids"]) == n_runs and
                 sum(r["kind"] == "friction" for r in g["runs"]) ==
                 len(CONDITIONS) * len(FRICTION),
-                "%d runs (base + friction re-runs per condition): %d" %
+                "%d runs (base replicates + friction re-runs per "
+                "condition): %d" %
                 (n_runs, len(g["runs"])))
         f.check(g["progress"] == 0 and g["state"] in ("queued", "running"),
                 "new diagnosis at progress 0 (%s, %s)" %
                 (g["state"], g["progress"]))
-        f.check(g["options"]["windows"] == WINDOWS and
+        f.check(g["options"]["windows"] == dict(WINDOWS, warmup_rev=5.0,
+                                                measure_media_s=24.0,
+                                                measure_rev=0) and
+                g["options"]["replicates"] == {"baseline": REPLICATES,
+                                               "friction": 1,
+                                               "restitution": 2} and
                 g["options"]["restitution_grid"] == [],
-                "options stored with defaults filled in")
+                "options stored with defaults filled in: %s" % g["options"])
         st, _, again = d.request("POST", "/v1/diagnoses",
                                  {"experiment_id": e["id"], "options": OPTIONS})
         f.check(st == 200 and again["id"] == g["id"],
