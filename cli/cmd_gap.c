@@ -27,6 +27,8 @@
 
 struct windows {
     double settle_s, warmup_s, measure_s;
+    int floors;                                      /* --floors given */
+    double warmup_rev, measure_media_s, measure_rev; /* gap_opts floors */
 };
 
 static int window_flag(struct cli_args *a, struct windows *w, int *handled)
@@ -35,6 +37,27 @@ static int window_flag(struct cli_args *a, struct windows *w, int *handled)
     const char *v;
 
     *handled = 0;
+    if (strcmp(a->arg, "--floors") == 0) {
+        /* --floors WARMUP_REV,MEDIA_S,MEASURE_REV (gap.h; 0 = none) */
+        double f[3];
+        char tail;
+        *handled = 1;
+        v = cli_args_value(a);
+        if (v == NULL)
+            return CLI_EXIT_USAGE;
+        if (sscanf(v, "%lf,%lf,%lf%c", &f[0], &f[1], &f[2], &tail) != 3 ||
+            !(f[0] >= 0.0 && f[0] <= 1e4) || !(f[1] >= 0.0 && f[1] <= 1e4) ||
+            !(f[2] >= 0.0 && f[2] <= 1e4))
+            return cli_usage("--floors: expected WARMUP_REV,MEDIA_S,"
+                             "MEASURE_REV, three numbers in [0, 1e4], got "
+                             "'%s'",
+                             v);
+        w->floors = 1;
+        w->warmup_rev = f[0];
+        w->measure_media_s = f[1];
+        w->measure_rev = f[2];
+        return 0;
+    }
     if (strcmp(a->arg, "--settle") == 0)
         dst = &w->settle_s;
     else if (strcmp(a->arg, "--warmup") == 0)
@@ -117,6 +140,32 @@ static void print_readable(const struct gap_set *set,
     printf("held out (%s, %d folds): rms %.4f -> %.4f, shrink %.0f %%\n",
            r->holdout_given ? "given" : "leave-one-group-out", r->n_folds,
            r->rms_before, r->rms_after, 100.0 * r->shrink);
+    printf("DEM errors: seed-to-seed scatter x%.2f (power), x%.2f (collision "
+           "frequency) of the batch means\n",
+           r->sim_se_scale[0], r->sim_se_scale[1]);
+}
+
+/* --replicates B[,F[,R]]: seeds per baseline, friction and restitution
+ * point. */
+static int replicates_flag(const char *v, struct gap_opts *o)
+{
+    int *dst[3] = {&o->replicates, &o->friction_replicates,
+                   &o->restitution_replicates};
+    char buf[64];
+    char *save = NULL, *tok;
+    int k = 0;
+
+    if (strlen(v) >= sizeof buf)
+        return -1;
+    strcpy(buf, v);
+    for (tok = strtok_r(buf, ",", &save); tok && k < 3;
+         tok = strtok_r(NULL, ",", &save), k++) {
+        long long n;
+        if (cli_parse_ll(tok, &n) != 0 || n < 1 || n > GAP_REPLICATES_MAX)
+            return -1;
+        *dst[k] = (int)n;
+    }
+    return tok == NULL && k > 0 ? 0 : -1;
 }
 
 static int read_json_file(const char *path, json_t **out)
@@ -131,8 +180,8 @@ static int read_json_file(const char *path, json_t **out)
 int cli_cmd_diagnose(int argc, char **argv)
 {
     struct cli_args a;
-    struct windows w = {NAN, NAN, NAN};
-    const char *path = NULL;
+    struct windows w = {NAN, NAN, NAN, 0, 0.0, 0.0, 0.0};
+    const char *path = NULL, *reps = NULL;
     int as_json = 0, threads = 1, rc = CLI_EXIT_FAIL;
     struct gap_set set = {0};
     struct gap_plan plan = {0};
@@ -154,14 +203,20 @@ int cli_cmd_diagnose(int argc, char **argv)
         }
         if (strcmp(a.arg, "--help") == 0 || strcmp(a.arg, "-h") == 0) {
             printf("usage: millsim diagnose SET.json [--json] [--threads N]\n"
-                   "         [--settle S] [--warmup S] [--measure S]\n\n"
+                   "         [--settle S] [--warmup S] [--measure S]\n"
+                   "         [--floors W,M,R] [--replicates B[,F[,R]]]\n\n"
                    "Sim-to-real gap of an experiment set (issue 5 format): "
                    "where it lies,\nwhich unmodelled effect causes it, how "
                    "far it shrinks on held-out data.\nRuns the DEM jobs the "
                    "diagnosis needs (the window flags set their\nwindows; "
-                   "every run warms up >= 5 revolutions at filling 0.1,\n"
-                   "fewer for fuller jars, and measures >= 24 media-seconds)."
-                   "\n");
+                   "every run warms up >= 5 revolutions and measures >= 20\n"
+                   "revolutions at filling 0.1, fewer for fuller jars, and "
+                   ">= 48 media-seconds).\n--floors: those three floors, "
+                   "warm-up revolutions, media-seconds, measuring\nrevolutions "
+                   "(0 = none; default 5,48,20).\n--replicates: seeds per "
+                   "baseline, friction and restitution point, 1-%d\n(default "
+                   "3,1,2).\n",
+                   GAP_REPLICATES_MAX);
             return CLI_EXIT_OK;
         }
         if ((r = window_flag(&a, &w, &handled)) != 0)
@@ -172,6 +227,11 @@ int cli_cmd_diagnose(int argc, char **argv)
             if (a.inline_value)
                 return cli_args_no_value(&a);
             as_json = 1;
+        } else if (strcmp(a.arg, "--replicates") == 0) {
+            const char *v = cli_args_value(&a);
+            if (v == NULL)
+                return CLI_EXIT_USAGE;
+            reps = v;
         } else if (strcmp(a.arg, "--threads") == 0) {
             const char *v = cli_args_value(&a);
             long long n;
@@ -188,6 +248,11 @@ int cli_cmd_diagnose(int argc, char **argv)
     }
     if (path == NULL)
         return cli_usage("diagnose: missing SET.json");
+    gap_opts_defaults(&o);
+    if (reps && replicates_flag(reps, &o) != 0)
+        return cli_usage("--replicates: expected 1 to 3 comma-separated "
+                         "integers in [1, %d]",
+                         GAP_REPLICATES_MAX);
     if (read_json_file(path, &root) != 0)
         return CLI_EXIT_FAIL;
     if (gap_json_set_from(root, &set, &ce) != 0) {
@@ -195,7 +260,11 @@ int cli_cmd_diagnose(int argc, char **argv)
                        ce.message);
         goto out;
     }
-    gap_opts_defaults(&o);
+    if (w.floors) {
+        o.warmup_rev = w.warmup_rev;
+        o.measure_media_s = w.measure_media_s;
+        o.measure_rev = w.measure_rev;
+    }
     o.settle_s = w.settle_s;
     o.warmup_s = w.warmup_s;
     o.measure_s = w.measure_s;
@@ -273,7 +342,7 @@ static int write_json(const char *path, json_t *j)
 int cli_cmd_virtual_lab(int argc, char **argv)
 {
     struct cli_args a;
-    struct windows w = {0.02, 0.1, 0.4};
+    struct windows w = {0.02, 0.1, 0.4, 0, 0.0, 0.0, 0.0};
     const char *effect_name = NULL, *params = NULL, *out_path = NULL,
                *truth_path = NULL, *observables = NULL;
     long long seed = -1;
@@ -294,7 +363,8 @@ int cli_cmd_virtual_lab(int argc, char **argv)
             printf("usage: millsim virtual-lab --effect NAME [--params "
                    "k=v,...] --seed N\n         --out SET.json --truth "
                    "TRUTH.json [--observables a,b]\n         [--settle S] "
-                   "[--warmup S] [--measure S] [--threads N]\n\n"
+                   "[--warmup S] [--measure S] [--threads N]\n"
+                   "         [--floors W,M,R]\n\n"
                    "An experiment set from the DEM plus one hidden effect "
                    "plus noise over\n12 Emax conditions; the effect goes to "
                    "TRUTH.json only.\neffects: drive_losses, "
@@ -368,8 +438,15 @@ int cli_cmd_virtual_lab(int argc, char **argv)
     struct ms_time t = {w.settle_s, w.warmup_s, w.measure_s, 0.2};
     if (gap_vlab_design(&set, mask, &t, msg, sizeof msg) != MS_OK)
         return cli_usage("virtual-lab: %s", msg);
-    if (gap_vlab_plan(&set, (enum gap_effect)e, p, (uint64_t)seed, &plan, msg,
-                      sizeof msg) != MS_OK) {
+    struct gap_opts fl;
+    gap_opts_defaults(&fl);
+    if (w.floors) {
+        fl.warmup_rev = w.warmup_rev;
+        fl.measure_media_s = w.measure_media_s;
+        fl.measure_rev = w.measure_rev;
+    }
+    if (gap_vlab_plan(&set, (enum gap_effect)e, p, (uint64_t)seed, &fl, &plan,
+                      msg, sizeof msg) != MS_OK) {
         cli_usage("virtual-lab: %s", msg);
         goto out;
     }

@@ -346,13 +346,15 @@ unsigned gap_vlab_default_observables(enum gap_effect e);
  * The DEM runs of the hidden reality: one per condition of the design, at
  * the effect's friction or restitution when it is a DEM effect, with seed
  * `seed` (so the reality is another DEM realisation than the diagnosis')
- * and the floors of gap_opts_defaults() on its windows, the window's at
- * twice the media-seconds (the lab averages longer than the search).
+ * and the window floors of *floors (warmup_rev, measure_media_s,
+ * measure_rev; NULL: those of gap_opts_defaults()), the media-seconds
+ * doubled (the lab averages longer than the search).
  */
 MS_MUST_CHECK ms_err gap_vlab_plan(const struct gap_set *design,
                                    enum gap_effect effect, const double *params,
-                                   uint64_t seed, struct gap_plan *out,
-                                   char *msg, size_t msglen);
+                                   uint64_t seed, const struct gap_opts *floors,
+                                   struct gap_plan *out, char *msg,
+                                   size_t msglen);
 
 /*
  * Fill the design's values from the reality's results plus the effect plus

@@ -121,7 +121,8 @@ fail:
 }
 
 ms_err gap_vlab_plan(const struct gap_set *design, enum gap_effect effect,
-                     const double *params, uint64_t seed, struct gap_plan *out,
+                     const double *params, uint64_t seed,
+                     const struct gap_opts *floors, struct gap_plan *out,
                      char *msg, size_t msglen)
 {
     struct gap_opts o;
@@ -135,6 +136,11 @@ ms_err gap_vlab_plan(const struct gap_set *design, enum gap_effect effect,
     if (err != MS_OK)
         return err;
     gap_opts_defaults(&o);
+    if (floors) {
+        o.warmup_rev = floors->warmup_rev;
+        o.measure_media_s = floors->measure_media_s;
+        o.measure_rev = floors->measure_rev;
+    }
     o.n_friction = 0;
     o.n_restitution = 0;
     o.replicates = 1;

@@ -49,7 +49,28 @@ function(ms_gap_cli_bad name regex)
   set_tests_properties(gap_cli_${name} PROPERTIES LABELS "gap;cli"
                        PASS_REGULAR_EXPRESSION "${regex}")
 endfunction()
+# The commands end to end: virtual-lab, then diagnose (JSON and report).
+# 40 s of DEM with short windows; Release builds only.
+if(TARGET millsim AND NOT MS_SANITIZE)
+  add_test(NAME gap_cli_end_to_end
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_e2e.sh
+                   $<TARGET_FILE:millsim> ${CMAKE_CURRENT_BINARY_DIR}/e2e)
+  set_tests_properties(gap_cli_end_to_end PROPERTIES LABELS "gap;cli"
+                       TIMEOUT 300)
+endif()
 if(TARGET millsim)
+  add_test(NAME gap_cli_bad_replicates
+           COMMAND millsim diagnose ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_sigma.json
+                   --replicates 2,0)
+  set_tests_properties(gap_cli_bad_replicates PROPERTIES LABELS "gap;cli"
+                       PASS_REGULAR_EXPRESSION
+                       "--replicates: expected 1 to 3 comma-separated integers")
+  add_test(NAME gap_cli_bad_floors
+           COMMAND millsim virtual-lab --effect drive_losses --seed 1
+                   --out x.json --truth y.json --floors 5,48)
+  set_tests_properties(gap_cli_bad_floors PROPERTIES LABELS "gap;cli"
+                       PASS_REGULAR_EXPRESSION
+                       "--floors: expected WARMUP_REV,MEDIA_S,MEASURE_REV")
   ms_gap_cli_bad(bad_sigma "measurements\\[0\\]\\.sigma: must be a number > 0")
   ms_gap_cli_bad(bad_conditions
                  "measurements\\[0\\]\\.conditions\\.contact\\.restitution")

@@ -235,7 +235,7 @@ static int case_plans(const struct tcase *t, struct gap_set *design,
         o->measure_rev = 0.0;
     }
     if (gap_vlab_design(design, obs, &dem_time, msg, sizeof msg) != MS_OK ||
-        gap_vlab_plan(design, t->effect, p, VLAB_SEED, truth, msg,
+        gap_vlab_plan(design, t->effect, p, VLAB_SEED, NULL, truth, msg,
                       sizeof msg) != MS_OK ||
         gap_plan_make(design, o, diag, msg, sizeof msg) != MS_OK) {
         fprintf(stderr, "%s: %s\n", t->name, msg);

@@ -32,7 +32,8 @@ static void make_set(enum gap_effect e, const double *params, unsigned mask,
     if (mask == 0)
         mask = gap_vlab_default_observables(e);
     CHECK(gap_vlab_design(set, mask, &short_time, msg, sizeof msg) == MS_OK);
-    CHECK(gap_vlab_plan(set, e, p, seed, &plan, msg, sizeof msg) == MS_OK);
+    CHECK(gap_vlab_plan(set, e, p, seed, NULL, &plan, msg, sizeof msg) ==
+          MS_OK);
     struct ms_result *res = calloc(plan.n_runs, sizeof *res);
     for (size_t r = 0; r < plan.n_runs; r++)
         synth_run(&plan.runs[r].spec, &res[r]);
