@@ -103,7 +103,8 @@ static void print_readable(const struct gap_set *set,
                            const struct gap_report *r)
 {
     const char *dn[GAP_DEP_N] = {"speed (per ln n)", "media (per ln d)",
-                                 "filling (per unit)"};
+                                 "filling (per unit)", "chambers (per ln)",
+                                 "time (per s)"};
 
     printf("set: %s, %zu measurements\n\n", set->name, set->n);
     printf("gap: rms %.3f, bias %+.3f (log), chi2 %.1f for %d dof, p = %.2g "
@@ -120,7 +121,7 @@ static void print_readable(const struct gap_set *set,
     }
     printf("\nwhere: %s\n", gap_location_name(r->location));
     for (int k = 0; k < GAP_DEP_N; k++)
-        printf("  slope of the log gap on %-20s %+.3f +- %.3f\n", dn[k],
+        printf("  slope of the log gap on %-20s %+.3g +- %.2g\n", dn[k],
                r->dep[k].slope, r->dep[k].stderr_);
     printf("  %s\n\ncandidates (best first):\n", r->summary);
     for (int k = 0; k < r->n_candidates; k++) {

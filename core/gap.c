@@ -21,8 +21,10 @@
  *    of r_i for a series, so a curve that is right on average but bent the
  *    wrong way still counts.
  *
- * 3. Where: weighted least squares of the levels on [1, ln n, ln d, phi]
- *    (slopes with standard errors scaled by the reduced chi^2 when > 1).
+ * 3. Where: weighted least squares of the levels on [1, ln n, ln d, phi,
+ *    ln chambers] (slopes with standard errors scaled by the reduced
+ *    chi^2 when > 1), and the slope in time within the temperature series
+ *    (series_time_slope).
  *    The location is that of the cause: outside_chamber (drive losses),
  *    measurement (calorimetry), inside_chamber (friction, damping), none.
  *
@@ -962,7 +964,8 @@ static int make_folds(const struct gap_set *set, struct fold *folds,
 
 static void write_summary(struct gap_report *rep)
 {
-    const char *dirs[GAP_DEP_N] = {"speed", "media size", "filling"};
+    const char *dirs[GAP_DEP_N] = {"speed", "media size", "filling",
+                                   "chamber count", "time"};
     char deps[256] = "";
     size_t used = 0;
     double pct = 100.0 * (exp(rep->bias_log) - 1.0);
@@ -1421,6 +1424,71 @@ static double effect_lambda(const struct ctx *c, const struct cond *conds,
     return lambda;
 }
 
+/*
+ * Time dependence of the gap within the temperature series: weighted least
+ * squares of every used reading's log ratio r_j = ln(rise_j / rise_sim,j)
+ * on t_j - t_bar (t_bar the series' weighted mean time), each series with
+ * its own intercept, weights 1 / sigma_j^2 (meas_resid). A calorimeter
+ * losing heat gives a negative slope (the measured rise falls behind);
+ * a power error alone gives none. stderr is scaled by the reduced chi^2
+ * when > 1. NAN without two series points.
+ */
+static void series_time_slope(const struct ctx *c, const struct gap_state *s,
+                              struct gap_slope *out)
+{
+    double sxx = 0.0, sxy = 0.0, syy = 0.0;
+    size_t npts = 0, nser = 0;
+    struct mres r;
+
+    out->slope = out->stderr_ = NAN;
+    for (size_t i = 0; i < c->set->n; i++) {
+        const struct gap_measurement *m = &c->set->m[i];
+        double sw = 0.0, swt = 0.0, swr = 0.0;
+        size_t k = 1, np = 0;
+        if (m->observable != GAP_OBS_TEMPERATURE)
+            continue;
+        meas_resid(c, i, s, c->z, &r);
+        /* meas_resid leaves z[1..] standardised about the level: (r_j -
+         * level) / sigma_j, in the order of the used readings. */
+        for (size_t j = 0; j < m->n_points; j++) {
+            if (!gap_series_point_used(m, j))
+                continue;
+            double rise = m->temperature_c[j] - m->temperature_c[0];
+            double sg = sqrt(2.0) * m->sigma_c / rise;
+            double wj = 1.0 / (sg * sg);
+            double rj = c->z[k++] * sg; /* r_j - level */
+            sw += wj;
+            swt += wj * m->t_s[j];
+            swr += wj * rj;
+            np++;
+        }
+        if (np < 2)
+            continue;
+        double tbar = swt / sw, rbar = swr / sw;
+        k = 1;
+        for (size_t j = 0; j < m->n_points; j++) {
+            if (!gap_series_point_used(m, j))
+                continue;
+            double rise = m->temperature_c[j] - m->temperature_c[0];
+            double sg = sqrt(2.0) * m->sigma_c / rise;
+            double wj = 1.0 / (sg * sg);
+            double rj = c->z[k++] * sg - rbar, tj = m->t_s[j] - tbar;
+            sxx += wj * tj * tj;
+            sxy += wj * tj * rj;
+            syy += wj * rj * rj;
+        }
+        npts += np;
+        nser++;
+    }
+    if (nser == 0 || !(sxx > 0.0))
+        return;
+    out->slope = sxy / sxx;
+    double chi = syy - sxy * sxy / sxx;
+    size_t dof = npts > nser + 1 ? npts - nser - 1 : 0;
+    double sc = dof > 0 ? fmax(1.0, chi / (double)dof) : 1.0;
+    out->stderr_ = sqrt(sc / sxx);
+}
+
 ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
                     const struct gap_plan *plan,
                     const struct ms_result *results, struct gap_report *out,
@@ -1500,47 +1568,49 @@ ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
     rep.p_value = chi2_sf(rep.chi2, rep.dof);
     rep.significant = rep.p_value < GAP_ALPHA;
 
-    /* 3. Dependence of the level on ln n, ln d, phi. */
+    /* 3. Dependence of the level on ln n, ln d, phi, ln chambers. */
     {
-        double x[GAP_MEAS_MAX * 4], y[GAP_MEAS_MAX], w[GAP_MEAS_MAX];
-        double beta[4], cov[16];
-        int use[GAP_DEP_N];
+        enum { NV = GAP_DEP_TIME };
+        double x[GAP_MEAS_MAX * (NV + 1)], y[GAP_MEAS_MAX], w[GAP_MEAS_MAX];
+        double beta[NV + 1], cov[(NV + 1) * (NV + 1)];
+        double mean[NV] = {0.0}, *vals = malloc(n * NV * sizeof *vals);
+        int use[NV];
         size_t k = 1;
-        for (int v = 0; v < GAP_DEP_N; v++) {
+        if (vals == NULL)
+            goto out;
+        for (size_t i = 0; i < n; i++) {
+            const struct cond *cd = &conds[plan->meas_condition[i]];
+            double *v = &vals[i * NV];
+            v[GAP_DEP_SPEED] = log(cd->n_rpm);
+            v[GAP_DEP_MEDIA] = log(cd->d_mm);
+            v[GAP_DEP_FILLING] = cd->phi;
+            v[GAP_DEP_CHAMBERS] = log((double)set->m[i].chambers);
+            for (int q = 0; q < NV; q++)
+                mean[q] += v[q] / (double)n;
+        }
+        for (int q = 0; q < GAP_DEP_N; q++) {
+            rep.dep[q].slope = NAN;
+            rep.dep[q].stderr_ = NAN;
+        }
+        for (int q = 0; q < NV; q++) {
             double lo = INFINITY, hi = -INFINITY;
             for (size_t i = 0; i < n; i++) {
-                const struct cond *cd = &conds[plan->meas_condition[i]];
-                double val = v == 0   ? log(cd->n_rpm)
-                             : v == 1 ? log(cd->d_mm)
-                                      : cd->phi;
-                lo = fmin(lo, val);
-                hi = fmax(hi, val);
+                lo = fmin(lo, vals[i * NV + q]);
+                hi = fmax(hi, vals[i * NV + q]);
             }
-            use[v] = isfinite(lo) && isfinite(hi) && hi - lo > 1e-9;
-            k += (size_t)use[v];
-            rep.dep[v].slope = NAN;
-            rep.dep[v].stderr_ = NAN;
-        }
-        double mean[GAP_DEP_N] = {0, 0, 0};
-        for (size_t i = 0; i < n; i++) {
-            const struct cond *cd = &conds[plan->meas_condition[i]];
-            mean[0] += log(cd->n_rpm) / (double)n;
-            mean[1] += log(cd->d_mm) / (double)n;
-            mean[2] += cd->phi / (double)n;
+            use[q] = isfinite(lo) && isfinite(hi) && hi - lo > 1e-9;
+            k += (size_t)use[q];
         }
         for (size_t i = 0; i < n; i++) {
-            const struct cond *cd = &conds[plan->meas_condition[i]];
-            double vals[GAP_DEP_N] = {log(cd->n_rpm) - mean[0],
-                                      log(cd->d_mm) - mean[1],
-                                      cd->phi - mean[2]};
             size_t col = 0;
             x[i * k + col++] = 1.0;
-            for (int v = 0; v < GAP_DEP_N; v++)
-                if (use[v])
-                    x[i * k + col++] = vals[v];
+            for (int q = 0; q < NV; q++)
+                if (use[q])
+                    x[i * k + col++] = vals[i * NV + q] - mean[q];
             y[i] = rep.per[i].log_ratio;
             w[i] = 1.0 / (rep.per[i].sigma_log * rep.per[i].sigma_log);
         }
+        free(vals);
         if (n > k && wls(n, k, x, y, w, beta, cov) == 0) {
             double chi = 0.0;
             for (size_t i = 0; i < n; i++) {
@@ -1551,13 +1621,14 @@ ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
             }
             double sc = fmax(1.0, chi / (double)(n - k));
             size_t col = 1;
-            for (int v = 0; v < GAP_DEP_N; v++)
-                if (use[v]) {
-                    rep.dep[v].slope = beta[col];
-                    rep.dep[v].stderr_ = sqrt(sc * cov[col * k + col]);
+            for (int q = 0; q < NV; q++)
+                if (use[q]) {
+                    rep.dep[q].slope = beta[col];
+                    rep.dep[q].stderr_ = sqrt(sc * cov[col * k + col]);
                     col++;
                 }
         }
+        series_time_slope(&c, &neutral, &rep.dep[GAP_DEP_TIME]);
     }
 
     /* 4. Candidates on the folds. */

@@ -243,7 +243,8 @@ struct gap_meas_report {
 };
 
 struct gap_slope {
-    double slope; /* d ln(gap) / d ln n, d ln d, d phi; NAN: no spread */
+    double slope; /* d ln(gap) / d ln n, d ln d, d phi, d ln chambers, d t;
+                   * NAN: no spread */
     double stderr_;
 };
 
@@ -261,7 +262,18 @@ struct gap_candidate {
     char note[GAP_NOTE_MAX]; /* why not identifiable / what shows it */
 };
 
-enum gap_dep { GAP_DEP_SPEED = 0, GAP_DEP_MEDIA, GAP_DEP_FILLING, GAP_DEP_N };
+/* Dependences of the log gap (DESIGN.md §6, "where it lies"): on ln n,
+ * ln d, phi and ln(chambers) jointly (weighted least squares of the
+ * levels), and on time within the temperature series (1/s: the log ratio
+ * of the rise against t - its series' mean t, pooled over the series). */
+enum gap_dep {
+    GAP_DEP_SPEED = 0,
+    GAP_DEP_MEDIA,
+    GAP_DEP_FILLING,
+    GAP_DEP_CHAMBERS,
+    GAP_DEP_TIME,
+    GAP_DEP_N
+};
 
 struct gap_report {
     /* gap */

@@ -400,6 +400,8 @@ json_t *gap_json_report_to(const struct gap_report *r)
     json_object_set_new(dep, "media_diameter_mm",
                         slope(&r->dep[GAP_DEP_MEDIA]));
     json_object_set_new(dep, "filling_ratio", slope(&r->dep[GAP_DEP_FILLING]));
+    json_object_set_new(dep, "chambers", slope(&r->dep[GAP_DEP_CHAMBERS]));
+    json_object_set_new(dep, "time_s", slope(&r->dep[GAP_DEP_TIME]));
     json_object_set_new(where, "dependence", dep);
     json_object_set_new(where, "location",
                         json_string(gap_location_name(r->location)));

@@ -30,7 +30,10 @@ need(set(r) >= {"gap", "where", "candidates", "cause", "holdout"},
 need(set(r["gap"]) >= {"rms_log", "bias_log", "significant",
                        "per_measurement"}, "gap keys")
 need(set(r["where"]["dependence"]) == {"speed_rpm", "media_diameter_mm",
-                                       "filling_ratio"}, "dependence keys")
+                                       "filling_ratio", "chambers", "time_s"},
+     "dependence keys")
+need(r["where"]["dependence"]["chambers"]["slope"] is None,
+     "no chamber-count slope when every measurement ran two")
 need(r["gap"]["significant"] is True, "gap significant")
 need(r["cause"] == truth["effect"] == "drive_losses",
      "cause %s (truth %s)" % (r["cause"], truth["effect"]))

@@ -283,6 +283,68 @@ static void test_replicate_calibration(void)
     gap_set_cleanup(&set);
 }
 
+/*
+ * Where, beyond speed, media and filling: a drive loss is per mill, so on
+ * a set run with one chamber and with two it is a larger share with one
+ * (slope on ln chambers < 0); calorimetric heat loss bends the measured
+ * rise below the simulated one as time goes on (slope in time < 0), pump
+ * heat does not (a constant power: no slope).
+ */
+static void test_dependence_chambers_time(void)
+{
+    char msg[256];
+    double p[GAP_PARAM_MAX];
+    struct gap_set set;
+    struct gap_plan plan;
+    struct gap_vlab_noise nz;
+    struct gap_report rep;
+
+    gap_effect_nominal(GAP_EFFECT_DRIVE_LOSSES, p);
+    CHECK(gap_vlab_design(&set, 1u << GAP_OBS_POWER, &short_time, msg,
+                          sizeof msg) == MS_OK);
+    for (size_t i = 0; i < set.n; i += 2)
+        set.m[i].chambers = 1;
+    CHECK(gap_vlab_plan(&set, GAP_EFFECT_DRIVE_LOSSES, p, 5, NULL, &plan, msg,
+                        sizeof msg) == MS_OK);
+    struct ms_result *res = calloc(plan.n_runs, sizeof *res);
+    for (size_t r = 0; r < plan.n_runs; r++)
+        synth_run(&plan.runs[r].spec, &res[r]);
+    gap_vlab_noise_defaults(&nz);
+    CHECK(gap_vlab_fill(&set, GAP_EFFECT_DRIVE_LOSSES, p, &plan, res, &nz, 5,
+                        msg, sizeof msg) == MS_OK);
+    free(res);
+    gap_plan_cleanup(&plan);
+    CHECK(diagnose(&set, &rep, NULL) == 0);
+    const struct gap_slope *ch = &rep.dep[GAP_DEP_CHAMBERS];
+    fprintf(stderr,
+            "  drive losses, 1 and 2 chambers: slope on ln chambers "
+            "%.3f +- %.3f, in time %g\n",
+            ch->slope, ch->stderr_, rep.dep[GAP_DEP_TIME].slope);
+    CHECK(ch->slope < -3.0 * ch->stderr_);
+    CHECK(isnan(rep.dep[GAP_DEP_TIME].slope)); /* no series */
+    CHECK(rep.cause == GAP_EFFECT_DRIVE_LOSSES);
+    gap_report_cleanup(&rep);
+    gap_set_cleanup(&set);
+
+    make_set(GAP_EFFECT_HEAT_LOSS, NULL, 0, 7, &set);
+    CHECK(diagnose(&set, &rep, NULL) == 0);
+    const struct gap_slope *ti = &rep.dep[GAP_DEP_TIME];
+    fprintf(stderr, "  heat loss: slope in time %.3g +- %.2g 1/s\n", ti->slope,
+            ti->stderr_);
+    CHECK(ti->slope < -3.0 * ti->stderr_);
+    CHECK(isnan(rep.dep[GAP_DEP_CHAMBERS].slope)); /* all 2 chambers */
+    gap_report_cleanup(&rep);
+    gap_set_cleanup(&set);
+
+    make_set(GAP_EFFECT_PUMP_HEAT, NULL, 0, 7, &set);
+    CHECK(diagnose(&set, &rep, NULL) == 0);
+    fprintf(stderr, "  pump heat: slope in time %.3g +- %.2g 1/s\n", ti->slope,
+            ti->stderr_);
+    CHECK(fabs(ti->slope) < 3.0 * ti->stderr_);
+    gap_report_cleanup(&rep);
+    gap_set_cleanup(&set);
+}
+
 /* Holdout flags: one fold, and the flagged ids are the held-out ones. */
 static void test_given_holdout(void)
 {
@@ -436,5 +498,6 @@ int main(void)
     RUN(test_noise_only);
     RUN(test_scale_factor);
     RUN(test_given_holdout);
+    RUN(test_dependence_chambers_time);
     return check_report();
 }

@@ -179,7 +179,8 @@ def check_report(f, name, r):
                 set(m) for m in g["per_measurement"]),
             "%s: one gap entry per measurement" % name)
     dep = r["where"]["dependence"]
-    f.check(set(dep) == {"speed_rpm", "media_diameter_mm", "filling_ratio"}
+    f.check(set(dep) == {"speed_rpm", "media_diameter_mm", "filling_ratio",
+                         "chambers", "time_s"}
             and all({"slope", "stderr"} <= set(v) for v in dep.values()),
             "%s: where.dependence" % name)
     f.check(r["where"]["location"] in ("outside_chamber", "inside_chamber",
