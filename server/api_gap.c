@@ -1348,12 +1348,263 @@ static void api_diagnoses_get(struct http_req *req)
     store_release(app->store, c);
 }
 
+/* ------------------------------------------------------------ lists */
+
+#define GAP_LIST_DEFAULT 50
+#define GAP_LIST_MAX     500
+
+/* limit and cursor of a list request; replies and returns -1 when bad. */
+static int gap_list_query(struct http_req *req, long long *limit,
+                          int64_t *before)
+{
+    const char *limit_s = http_req_query(req, "limit");
+    const char *cursor = http_req_query(req, "cursor");
+
+    *limit = GAP_LIST_DEFAULT;
+    *before = 0;
+    if (limit_s != NULL &&
+        util_parse_long(limit_s, 1, GAP_LIST_MAX, limit) != 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "limit",
+                           NULL, "limit must be an integer in 1..%d",
+                           GAP_LIST_MAX);
+        return -1;
+    }
+    if (cursor != NULL && util_parse_id(cursor, before) != 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "cursor",
+                           NULL,
+                           "cursor must be a next_cursor value from an "
+                           "earlier page");
+        return -1;
+    }
+    return 0;
+}
+
+/* {"items": items, "next_cursor": last id or null} plus a Link header
+ * (base: the path and the filters, each "&k=v"). */
+static void gap_list_reply(struct http_req *req, json_t *items, int more,
+                           int64_t last_id, long long limit, const char *base,
+                           const char *filters)
+{
+    json_t *next = json_null();
+
+    if (more && last_id > 0) {
+        char cur[24], link[512];
+        snprintf(cur, sizeof cur, "%lld", (long long)last_id);
+        next = json_string(cur);
+        snprintf(link, sizeof link,
+                 "<%s?limit=%lld&cursor=%lld%s>; rel=\"next\"", base, limit,
+                 (long long)last_id, filters);
+        http_reply_header(req, "Link", link);
+    }
+    http_reply_json(
+        req, MHD_HTTP_OK,
+        json_pack("{s:o,s:o}", "items", items, "next_cursor", next));
+}
+
+/* GET /v1/experiments?limit=&cursor=: newest first, without the sets. */
+static void api_experiments_list(struct http_req *req)
+{
+    static const char *const allowed[] = {"limit", "cursor", NULL};
+    struct app *app = http_req_app(req);
+    struct store_conn *c;
+    sqlite3_stmt *st = NULL;
+    json_t *items;
+    long long limit;
+    int64_t before, last = 0;
+    int n = 0, more = 0, rc;
+
+    if (http_req_query_check(req, allowed) != 0 ||
+        gap_list_query(req, &limit, &before) != 0)
+        return;
+    items = json_array();
+    c = store_acquire(app->store);
+    rc = sqlite3_prepare_v2(store_conn_db(c),
+                            "SELECT id, name, n_measurements, n_conditions, "
+                            "created_at FROM experiments WHERE ?1 = 0 OR "
+                            "id < ?1 ORDER BY id DESC LIMIT ?2",
+                            -1, &st, NULL);
+    if (rc == SQLITE_OK)
+        rc = sqlite3_bind_int64(st, 1, before);
+    if (rc == SQLITE_OK)
+        rc = sqlite3_bind_int64(st, 2, limit + 1);
+    while (rc == SQLITE_OK || rc == SQLITE_ROW) {
+        if ((rc = sqlite3_step(st)) != SQLITE_ROW)
+            break;
+        if (n == limit) {
+            more = 1;
+            rc = SQLITE_DONE;
+            break;
+        }
+        int64_t id = sqlite3_column_int64(st, 0);
+        const unsigned char *name = sqlite3_column_text(st, 1);
+        char self[48];
+        snprintf(self, sizeof self, "/v1/experiments/%lld", (long long)id);
+        json_array_append_new(
+            items,
+            json_pack("{s:I,s:s,s:I,s:I,s:o,s:{s:s}}", "id", (json_int_t)id,
+                      "name", name ? (const char *)name : "", "measurements",
+                      (json_int_t)sqlite3_column_int64(st, 2), "conditions",
+                      (json_int_t)sqlite3_column_int64(st, 3), "created_at",
+                      gap_time(sqlite3_column_int64(st, 4)), "links", "self",
+                      self));
+        last = id;
+        n++;
+    }
+    sqlite3_finalize(st);
+    store_release(app->store, c);
+    if (rc != SQLITE_DONE) {
+        json_decref(items);
+        http_reply_problem(req, rc == SQLITE_BUSY ? 503 : 500,
+                           rc == SQLITE_BUSY ? "busy" : "internal", "", NULL,
+                           "could not list experiment sets");
+        return;
+    }
+    gap_list_reply(req, items, more, last, limit, "/v1/experiments", "");
+}
+
+/*
+ * GET /v1/diagnoses?experiment_id=&state=&limit=&cursor=: newest first,
+ * each with its state and progress from its jobs (as GET /v1/diagnoses/{id}
+ * reports them, except that a diagnosis whose jobs are all done stays
+ * "running" until a GET of it computes the report), its cause and shrink
+ * once done, its error once failed. state filters on queued, running,
+ * done or failed.
+ */
+static void api_diagnoses_list(struct http_req *req)
+{
+    static const char *const allowed[] = {"experiment_id", "state", "limit",
+                                          "cursor", NULL};
+    static const char *const states[] = {"queued", "running", "done", "failed"};
+    struct app *app = http_req_app(req);
+    const char *exp_s = http_req_query(req, "experiment_id");
+    const char *state_s = http_req_query(req, "state");
+    struct store_conn *c;
+    sqlite3_stmt *st = NULL;
+    json_t *items;
+    long long limit;
+    int64_t before, exp_id = 0, last = 0;
+    int n = 0, more = 0, rc, want = -1;
+    char filters[96] = "";
+
+    if (http_req_query_check(req, allowed) != 0 ||
+        gap_list_query(req, &limit, &before) != 0)
+        return;
+    if (exp_s != NULL && util_parse_id(exp_s, &exp_id) != 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query",
+                           "experiment_id", NULL,
+                           "experiment_id must be an experiment set's id");
+        return;
+    }
+    if (state_s != NULL) {
+        for (int i = 0; i < 4; i++)
+            if (strcmp(state_s, states[i]) == 0)
+                want = i;
+        if (want < 0) {
+            http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "state",
+                               NULL,
+                               "state must be one of queued, running, done, "
+                               "failed");
+            return;
+        }
+    }
+    snprintf(filters, sizeof filters, "%s%.20s%s%s",
+             exp_s ? "&experiment_id=" : "", exp_s ? exp_s : "",
+             want >= 0 ? "&state=" : "", want >= 0 ? states[want] : "");
+    items = json_array();
+    c = store_acquire(app->store);
+    /* The state of a pending diagnosis comes from its distinct jobs. */
+    rc = sqlite3_prepare_v2(
+        store_conn_db(c),
+        "WITH d AS (SELECT d.id, d.experiment_id, d.state, d.created_at, "
+        "  d.finished_at, d.error, json_extract(d.report, '$.cause') AS cause, "
+        "  json_extract(d.report, '$.holdout.shrink') AS shrink, "
+        "  (SELECT COUNT(DISTINCT job_id) FROM diagnosis_jobs "
+        "   WHERE diagnosis_id = d.id) AS total, "
+        "  (SELECT COUNT(DISTINCT dj.job_id) FROM diagnosis_jobs dj "
+        "   JOIN jobs j ON j.id = dj.job_id WHERE dj.diagnosis_id = d.id "
+        "   AND j.state = 'done') AS done, "
+        "  (SELECT COUNT(DISTINCT dj.job_id) FROM diagnosis_jobs dj "
+        "   JOIN jobs j ON j.id = dj.job_id WHERE dj.diagnosis_id = d.id "
+        "   AND j.state = 'running') AS running "
+        "  FROM diagnoses d WHERE (?1 = 0 OR d.experiment_id = ?1) "
+        "  AND (?2 = 0 OR d.id < ?2)), "
+        "s AS (SELECT *, CASE WHEN state <> 'pending' THEN state "
+        "  WHEN running + done > 0 THEN 'running' ELSE 'queued' END AS api "
+        "  FROM d) "
+        "SELECT id, experiment_id, api, created_at, finished_at, error, cause, "
+        "shrink, total, done FROM s WHERE ?3 IS NULL OR api = ?3 "
+        "ORDER BY id DESC LIMIT ?4",
+        -1, &st, NULL);
+    if (rc == SQLITE_OK)
+        rc = sqlite3_bind_int64(st, 1, exp_id);
+    if (rc == SQLITE_OK)
+        rc = sqlite3_bind_int64(st, 2, before);
+    if (rc == SQLITE_OK)
+        rc = want >= 0
+                 ? sqlite3_bind_text(st, 3, states[want], -1, SQLITE_STATIC)
+                 : sqlite3_bind_null(st, 3);
+    if (rc == SQLITE_OK)
+        rc = sqlite3_bind_int64(st, 4, limit + 1);
+    while (rc == SQLITE_OK || rc == SQLITE_ROW) {
+        if ((rc = sqlite3_step(st)) != SQLITE_ROW)
+            break;
+        if (n == limit) {
+            more = 1;
+            rc = SQLITE_DONE;
+            break;
+        }
+        int64_t id = sqlite3_column_int64(st, 0);
+        const char *state = (const char *)sqlite3_column_text(st, 2);
+        const unsigned char *err = sqlite3_column_text(st, 5);
+        const unsigned char *cause = sqlite3_column_text(st, 6);
+        int64_t total = sqlite3_column_int64(st, 8);
+        int64_t done = sqlite3_column_int64(st, 9);
+        int is_done = state && strcmp(state, "done") == 0;
+        double progress = is_done ? 1.0
+                          : total ? (double)done / (double)total
+                                  : 0.0;
+        char self[48];
+        snprintf(self, sizeof self, "/v1/diagnoses/%lld", (long long)id);
+        json_array_append_new(
+            items,
+            json_pack(
+                "{s:I,s:I,s:s,s:f,s:{s:I,s:I},s:o,s:o,s:o,s:o,s:o,s:{s:s}}",
+                "id", (json_int_t)id, "experiment_id",
+                (json_int_t)sqlite3_column_int64(st, 1), "state",
+                state ? state : "queued", "progress", progress, "jobs", "total",
+                (json_int_t)total, "done", (json_int_t)done, "cause",
+                cause ? json_string((const char *)cause) : json_null(),
+                "shrink",
+                sqlite3_column_type(st, 7) == SQLITE_NULL
+                    ? json_null()
+                    : json_real(sqlite3_column_double(st, 7)),
+                "error", err ? json_string((const char *)err) : json_null(),
+                "created_at", gap_time(sqlite3_column_int64(st, 3)),
+                "finished_at", gap_time(sqlite3_column_int64(st, 4)), "links",
+                "self", self));
+        last = id;
+        n++;
+    }
+    sqlite3_finalize(st);
+    store_release(app->store, c);
+    if (rc != SQLITE_DONE) {
+        json_decref(items);
+        http_reply_problem(req, rc == SQLITE_BUSY ? 503 : 500,
+                           rc == SQLITE_BUSY ? "busy" : "internal", "", NULL,
+                           "could not list diagnoses");
+        return;
+    }
+    gap_list_reply(req, items, more, last, limit, "/v1/diagnoses", filters);
+}
+
 static const struct route routes[] = {
     {"POST", "/v1/experiments", api_experiments_create,
      ROUTE_WRITE | ROUTE_JSON_BODY},
+    {"GET", "/v1/experiments", api_experiments_list, 0},
     {"GET", "/v1/experiments/{id}", api_experiments_get, 0},
     {"POST", "/v1/diagnoses", api_diagnoses_create,
      ROUTE_WRITE | ROUTE_JSON_BODY},
+    {"GET", "/v1/diagnoses", api_diagnoses_list, 0},
     {"GET", "/v1/diagnoses/{id}", api_diagnoses_get, 0},
 };
 

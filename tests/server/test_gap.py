@@ -221,6 +221,53 @@ def lab_set(d, runs):
             "measurements": meas}
 
 
+def lists(f, d, exp1, diag1, diag2):
+    """GET /v1/experiments and /v1/diagnoses: newest first, filters,
+    cursor pages with a Link header, bad queries named."""
+    st, _, el = d.request("GET", "/v1/experiments")
+    ids = [x["id"] for x in el.get("items", [])] if st == 200 else []
+    f.check(st == 200 and ids == sorted(ids, reverse=True) and
+            {exp1, diag2["experiment_id"]} <= set(ids) and
+            el["next_cursor"] is None and
+            all("set" not in x and x["links"]["self"] ==
+                "/v1/experiments/%d" % x["id"] for x in el["items"]),
+            "experiments listed newest first, without their sets: %s" % ids)
+    st, _, dl = d.request("GET", "/v1/diagnoses")
+    items = {x["id"]: x for x in dl.get("items", [])} if st == 200 else {}
+    f.check(st == 200 and list(items) == [diag2["id"], diag1] and
+            all(x["state"] == "done" and x["progress"] == 1 and
+                x["jobs"]["done"] == x["jobs"]["total"] > 0
+                for x in items.values()),
+            "diagnoses listed newest first, done: %s" % dl)
+    f.check(items.get(diag2["id"], {}).get("cause") == "drive_losses" and
+            abs(items[diag2["id"]]["shrink"] -
+                diag2["report"]["holdout"]["shrink"]) < 1e-12,
+            "the list carries cause and shrink")
+    st, _, one = d.request("GET", "/v1/diagnoses?experiment_id=%d" % exp1)
+    f.check(st == 200 and [x["id"] for x in one["items"]] == [diag1],
+            "filter by experiment_id")
+    st, _, none = d.request("GET", "/v1/diagnoses?state=failed")
+    f.check(st == 200 and none["items"] == [], "filter by state")
+    st, h, p1 = d.request("GET", "/v1/diagnoses?limit=1")
+    f.check(st == 200 and len(p1["items"]) == 1 and
+            p1["next_cursor"] == str(diag2["id"]) and
+            "cursor=%d" % diag2["id"] in h.get("link", ""),
+            "page 1 of 1 item: next_cursor and Link (%s)" % h.get("link"))
+    st, _, p2 = d.request("GET", "/v1/diagnoses?limit=1&cursor=%s" %
+                          p1.get("next_cursor"))
+    f.check(st == 200 and [x["id"] for x in p2["items"]] == [diag1],
+            "page 2 from the cursor")
+    for path, field in (("/v1/diagnoses?state=pending", "state"),
+                        ("/v1/diagnoses?limit=0", "limit"),
+                        ("/v1/diagnoses?cursor=x", "cursor"),
+                        ("/v1/diagnoses?experiment_id=-1", "experiment_id"),
+                        ("/v1/experiments?limit=501", "limit"),
+                        ("/v1/experiments?sort=id", "sort")):
+        st, h, b = d.request("GET", path)
+        f.check(st == 400 and b.get("field") == field,
+                "GET %s -> 400 field %s (got %s %s)" % (path, field, st, b))
+
+
 def run(f, binary):
     d = msd.Daemon(binary, ["--workers", "2"]).start()
     try:
@@ -322,6 +369,7 @@ def run(f, binary):
         f.check(st == 200 and g3["report"] == r and
                 g3["finished_at"] == g2["finished_at"],
                 "the report is computed once and read back")
+        lists(f, d, e["id"], g["id"], g2)
     finally:
         rc = d.stop()
         f.check(rc == 0, "daemon exits 0 on SIGTERM: %s" % rc)
