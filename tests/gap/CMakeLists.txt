@@ -13,8 +13,23 @@ set_tests_properties(gap_method PROPERTIES LABELS "gap;core" TIMEOUT 120)
 # jobs are split by estimated cost, so ctest -j2 keeps both cores busy);
 # the cases only read them. Sanitizer builds (MS_SANITIZE, ~3x slower DEM)
 # get the reduced list (drive losses and noise alone).
-add_executable(test_gap_dem test_gap_dem.c)
-target_include_directories(test_gap_dem PRIVATE ${PROJECT_SOURCE_DIR}/core)
+# The cache files carry a hash of the core sources (cache_tag.cmake), so a
+# build with changed physics runs its DEM jobs afresh.
+file(GLOB MS_GAP_CORE_SOURCES CONFIGURE_DEPENDS
+     ${PROJECT_SOURCE_DIR}/core/*.c ${PROJECT_SOURCE_DIR}/core/*.h)
+list(SORT MS_GAP_CORE_SOURCES)
+set(MS_GAP_TAG_H ${CMAKE_CURRENT_BINARY_DIR}/gap_cache_tag.h)
+add_custom_command(
+  OUTPUT ${MS_GAP_TAG_H}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${MS_GAP_TAG_H}
+          "-DSOURCES=${MS_GAP_CORE_SOURCES}"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cache_tag.cmake
+  DEPENDS ${MS_GAP_CORE_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/cache_tag.cmake
+  COMMENT "Hashing the core sources for the gap DEM cache"
+  VERBATIM)
+add_executable(test_gap_dem test_gap_dem.c ${MS_GAP_TAG_H})
+target_include_directories(test_gap_dem PRIVATE ${PROJECT_SOURCE_DIR}/core
+                           ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(test_gap_dem PRIVATE millsim_core ms_check)
 set(MS_GAP_CACHE ${CMAKE_CURRENT_BINARY_DIR}/gap_dem_cache)
 set(MS_GAP_PARTS 2)

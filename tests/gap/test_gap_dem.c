@@ -23,6 +23,8 @@
  *
  * Cache lines: "<spec key> <P_drive> <se> <CF> <se>"; the key prints every
  * field of the resolved spec with %.17g, so equal specs share one entry.
+ * The files are PREFIX.<tag>.<part>, the tag a hash of the core sources
+ * (cache_tag.cmake): changed physics never reads the old results.
  */
 #include <math.h>
 #include <stdio.h>
@@ -31,6 +33,7 @@
 
 #include "check.h"
 #include "gap.h"
+#include "gap_cache_tag.h" /* GAP_CACHE_TAG: hash of the core sources */
 
 /* Short windows: 0.02 s settling, 0.1 s warm-up, 0.8 s measured for the
  * reality (the lab), 0.4 s for the diagnosis' runs; gap_opts lengthens
@@ -117,7 +120,7 @@ static uint64_t vlab_seed(void)
     return s ? strtoull(s, NULL, 10) : 11u;
 }
 #define VLAB_SEED       vlab_seed()
-#define CACHE_PARTS_MAX 8 /* part files PREFIX.0 ... */
+#define CACHE_PARTS_MAX 8 /* part files PREFIX.<tag>.0 ... */
 
 /* ------------------------------------------------------------ cache */
 
@@ -244,12 +247,12 @@ static int case_plans(const struct tcase *t, struct gap_set *design,
     return 0;
 }
 
-/* Load every part file PREFIX.0, PREFIX.1, ... that exists. */
+/* Load every part file PREFIX.<tag>.0, .1, ... that exists. */
 static void cache_load_parts(struct cache *c, const char *prefix)
 {
     char path[1024];
     for (int k = 0; k < CACHE_PARTS_MAX; k++) {
-        snprintf(path, sizeof path, "%s.%d", prefix, k);
+        snprintf(path, sizeof path, "%s.%s.%d", prefix, GAP_CACHE_TAG, k);
         cache_load(c, path);
     }
 }
@@ -340,7 +343,7 @@ static int fill(const char *prefix, int part, int nparts, int reduced)
         jobs[j].part = best;
         load[best] += jobs[j].cost;
     }
-    snprintf(path, sizeof path, "%s.%d", prefix, part);
+    snprintf(path, sizeof path, "%s.%s.%d", prefix, GAP_CACHE_TAG, part);
     out = fopen(path, "a");
     if (out == NULL) {
         perror(path);
