@@ -262,14 +262,19 @@ static ms_err condition_spec(const struct gap_measurement *m,
     return ms_spec_resolve(out, msg, msglen);
 }
 
-/* Replicate k of a run: seed + k (seed - k where that would leave the
- * spec's range [0, 2^53], spec.c). */
-static struct ms_spec replicate_spec(const struct ms_spec *s, int k)
+/* Append the n replicates of one planned point to p (capacity reserved
+ * by the caller): replicate k runs seed + k (seed - k where that would
+ * leave the spec's range [0, 2^53], spec.c). */
+static void plan_add(struct gap_plan *p, const struct ms_spec *s, size_t cond,
+                     enum gap_run_kind kind, double value, int n)
 {
-    struct ms_spec v = *s;
-    uint64_t dk = (uint64_t)k;
-    v.seed = s->seed + dk <= (UINT64_C(1) << 53) ? s->seed + dk : s->seed - dk;
-    return v;
+    for (int k = 0; k < n; k++) {
+        struct gap_run *r = &p->runs[p->n_runs++];
+        uint64_t dk = (uint64_t)k;
+        *r = (struct gap_run){*s, cond, kind, value, k};
+        r->spec.seed =
+            s->seed + dk <= (UINT64_C(1) << 53) ? s->seed + dk : s->seed - dk;
+    }
 }
 
 ms_err gap_plan_make(const struct gap_set *set, const struct gap_opts *o,
@@ -319,35 +324,26 @@ ms_err gap_plan_make(const struct gap_set *set, const struct gap_opts *o,
         }
         size_t cond = p.n_conditions++;
         p.meas_condition[i] = cond;
-        for (int k = 0; k < o->replicates; k++)
-            p.runs[p.n_runs++] =
-                (struct gap_run){replicate_spec(&s, k), cond, GAP_RUN_BASE,
-                                 s.contact.static_friction, k};
-        for (int k = 0; k < o->n_friction; k++) {
-            struct ms_spec v = s;
-            if (fabs(o->friction_grid[k] - s.contact.static_friction) < 1e-9)
-                continue;
-            v.contact.static_friction = o->friction_grid[k];
-            err = ms_spec_resolve(&v, msg, msglen);
-            if (err != MS_OK)
-                goto out;
-            for (int q = 0; q < o->friction_replicates; q++)
-                p.runs[p.n_runs++] =
-                    (struct gap_run){replicate_spec(&v, q), cond,
-                                     GAP_RUN_FRICTION, o->friction_grid[k], q};
-        }
-        for (int k = 0; k < o->n_restitution; k++) {
-            struct ms_spec v = s;
-            if (fabs(o->restitution_grid[k] - s.contact.restitution) < 1e-9)
-                continue;
-            v.contact.restitution = o->restitution_grid[k];
-            err = ms_spec_resolve(&v, msg, msglen);
-            if (err != MS_OK)
-                goto out;
-            for (int q = 0; q < o->restitution_replicates; q++)
-                p.runs[p.n_runs++] = (struct gap_run){
-                    replicate_spec(&v, q), cond, GAP_RUN_RESTITUTION,
-                    o->restitution_grid[k], q};
+        plan_add(&p, &s, cond, GAP_RUN_BASE, s.contact.static_friction,
+                 o->replicates);
+        for (int axis = 0; axis < 2; axis++) {
+            const double *grid = axis ? o->restitution_grid : o->friction_grid;
+            int ng = axis ? o->n_restitution : o->n_friction;
+            for (int k = 0; k < ng; k++) {
+                struct ms_spec v = s;
+                double *param =
+                    axis ? &v.contact.restitution : &v.contact.static_friction;
+                if (fabs(grid[k] - *param) < 1e-9)
+                    continue; /* the baseline's own value */
+                *param = grid[k];
+                err = ms_spec_resolve(&v, msg, msglen);
+                if (err != MS_OK)
+                    goto out;
+                plan_add(&p, &v, cond,
+                         axis ? GAP_RUN_RESTITUTION : GAP_RUN_FRICTION, grid[k],
+                         axis ? o->restitution_replicates
+                              : o->friction_replicates);
+            }
         }
     }
     *out = p;
@@ -387,7 +383,6 @@ struct cond {
     double n_rpm, d_mm, phi;
     struct gap_dem base;
     double p_se_rel, cf_se_rel; /* of the baseline mean, calibrated */
-    int n_base;                 /* baseline replicates in the mean */
     int n_pts;
     struct pt pts[PTS_MAX];
     double base_mu, base_e; /* the baseline's friction, restitution */
@@ -1154,7 +1149,6 @@ static ms_err load_conds(const struct gap_plan *plan,
             snprintf(msg, msglen, "plan: condition %zu has no baseline run", i);
             return MS_EINVAL;
         }
-        c->n_base = b->n;
         c->base.p_drive = exp(b->mean[0]);
         c->base.cf = exp(b->mean[1]);
         c->p_se_rel = b->se[0];
@@ -1443,7 +1437,7 @@ static void series_time_slope(const struct ctx *c, const struct gap_state *s,
     out->slope = out->stderr_ = NAN;
     for (size_t i = 0; i < c->set->n; i++) {
         const struct gap_measurement *m = &c->set->m[i];
-        double sw = 0.0, swt = 0.0, swr = 0.0;
+        double sw = 0.0, st = 0.0, sr = 0.0, stt = 0.0, str = 0.0, srr = 0.0;
         size_t k = 1, np = 0;
         if (m->observable != GAP_OBS_TEMPERATURE)
             continue;
@@ -1455,28 +1449,22 @@ static void series_time_slope(const struct ctx *c, const struct gap_state *s,
                 continue;
             double rise = m->temperature_c[j] - m->temperature_c[0];
             double sg = sqrt(2.0) * m->sigma_c / rise;
-            double wj = 1.0 / (sg * sg);
+            double w = 1.0 / (sg * sg), t = m->t_s[j];
             double rj = c->z[k++] * sg; /* r_j - level */
-            sw += wj;
-            swt += wj * m->t_s[j];
-            swr += wj * rj;
+            sw += w;
+            st += w * t;
+            sr += w * rj;
+            stt += w * t * t;
+            str += w * t * rj;
+            srr += w * rj * rj;
             np++;
         }
         if (np < 2)
             continue;
-        double tbar = swt / sw, rbar = swr / sw;
-        k = 1;
-        for (size_t j = 0; j < m->n_points; j++) {
-            if (!gap_series_point_used(m, j))
-                continue;
-            double rise = m->temperature_c[j] - m->temperature_c[0];
-            double sg = sqrt(2.0) * m->sigma_c / rise;
-            double wj = 1.0 / (sg * sg);
-            double rj = c->z[k++] * sg - rbar, tj = m->t_s[j] - tbar;
-            sxx += wj * tj * tj;
-            sxy += wj * tj * rj;
-            syy += wj * rj * rj;
-        }
+        /* sums about the series' own weighted means */
+        sxx += stt - st * st / sw;
+        sxy += str - st * sr / sw;
+        syy += srr - sr * sr / sw;
         npts += np;
         nser++;
     }
