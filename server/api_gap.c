@@ -1353,52 +1353,71 @@ static void api_diagnoses_get(struct http_req *req)
 #define GAP_LIST_DEFAULT 50
 #define GAP_LIST_MAX     500
 
-/* limit and cursor of a list request; replies and returns -1 when bad. */
-static int gap_list_query(struct http_req *req, long long *limit,
-                          int64_t *before)
+/*
+ * One list page: steps st (rc: the result of preparing and binding it; its
+ * first column the id, newest first, LIMIT limit + 1), item() builds each
+ * entry, then finalizes st, releases c and replies {"items", "next_cursor"}
+ * with a Link header to the next page (base: the path; filters: "&k=v"
+ * each). what names the list in an error.
+ */
+static void gap_list_page(struct http_req *req, struct store_conn *c,
+                          sqlite3_stmt *st, int rc, long long limit,
+                          json_t *(*item)(sqlite3_stmt *st), const char *base,
+                          const char *filters, const char *what)
 {
-    const char *limit_s = http_req_query(req, "limit");
-    const char *cursor = http_req_query(req, "cursor");
+    json_t *items = json_array(), *next = json_null();
+    int64_t last = 0;
+    long long n = 0;
+    int more = 0;
 
-    *limit = GAP_LIST_DEFAULT;
-    *before = 0;
-    if (limit_s != NULL &&
-        util_parse_long(limit_s, 1, GAP_LIST_MAX, limit) != 0) {
-        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "limit",
-                           NULL, "limit must be an integer in 1..%d",
-                           GAP_LIST_MAX);
-        return -1;
+    while (rc == SQLITE_OK || rc == SQLITE_ROW) {
+        if ((rc = sqlite3_step(st)) != SQLITE_ROW)
+            break;
+        if (n == limit) {
+            more = 1;
+            rc = SQLITE_DONE;
+            break;
+        }
+        last = sqlite3_column_int64(st, 0);
+        json_array_append_new(items, item(st));
+        n++;
     }
-    if (cursor != NULL && util_parse_id(cursor, before) != 0) {
-        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "cursor",
-                           NULL,
-                           "cursor must be a next_cursor value from an "
-                           "earlier page");
-        return -1;
+    sqlite3_finalize(st);
+    store_release(http_req_app(req)->store, c);
+    if (rc != SQLITE_DONE) {
+        json_decref(items);
+        http_reply_problem(req, rc == SQLITE_BUSY ? 503 : 500,
+                           rc == SQLITE_BUSY ? "busy" : "internal", "", NULL,
+                           "could not list %s", what);
+        return;
     }
-    return 0;
-}
-
-/* {"items": items, "next_cursor": last id or null} plus a Link header
- * (base: the path and the filters, each "&k=v"). */
-static void gap_list_reply(struct http_req *req, json_t *items, int more,
-                           int64_t last_id, long long limit, const char *base,
-                           const char *filters)
-{
-    json_t *next = json_null();
-
-    if (more && last_id > 0) {
+    if (more && last > 0) {
         char cur[24], link[512];
-        snprintf(cur, sizeof cur, "%lld", (long long)last_id);
+        snprintf(cur, sizeof cur, "%lld", (long long)last);
         next = json_string(cur);
         snprintf(link, sizeof link,
                  "<%s?limit=%lld&cursor=%lld%s>; rel=\"next\"", base, limit,
-                 (long long)last_id, filters);
+                 (long long)last, filters);
         http_reply_header(req, "Link", link);
     }
     http_reply_json(
         req, MHD_HTTP_OK,
         json_pack("{s:o,s:o}", "items", items, "next_cursor", next));
+}
+
+static json_t *gap_exp_list_item(sqlite3_stmt *st)
+{
+    int64_t id = sqlite3_column_int64(st, 0);
+    const unsigned char *name = sqlite3_column_text(st, 1);
+    char self[48];
+
+    snprintf(self, sizeof self, "/v1/experiments/%lld", (long long)id);
+    return json_pack("{s:I,s:s,s:I,s:I,s:o,s:{s:s}}", "id", (json_int_t)id,
+                     "name", name ? (const char *)name : "", "measurements",
+                     (json_int_t)sqlite3_column_int64(st, 2), "conditions",
+                     (json_int_t)sqlite3_column_int64(st, 3), "created_at",
+                     gap_time(sqlite3_column_int64(st, 4)), "links", "self",
+                     self);
 }
 
 /* GET /v1/experiments?limit=&cursor=: newest first, without the sets. */
@@ -1408,15 +1427,14 @@ static void api_experiments_list(struct http_req *req)
     struct app *app = http_req_app(req);
     struct store_conn *c;
     sqlite3_stmt *st = NULL;
-    json_t *items;
     long long limit;
-    int64_t before, last = 0;
-    int n = 0, more = 0, rc;
+    int64_t before;
+    int rc;
 
     if (http_req_query_check(req, allowed) != 0 ||
-        gap_list_query(req, &limit, &before) != 0)
+        http_req_page(req, GAP_LIST_DEFAULT, GAP_LIST_MAX, &limit, &before) !=
+            0)
         return;
-    items = json_array();
     c = store_acquire(app->store);
     rc = sqlite3_prepare_v2(store_conn_db(c),
                             "SELECT id, name, n_measurements, n_conditions, "
@@ -1427,39 +1445,37 @@ static void api_experiments_list(struct http_req *req)
         rc = sqlite3_bind_int64(st, 1, before);
     if (rc == SQLITE_OK)
         rc = sqlite3_bind_int64(st, 2, limit + 1);
-    while (rc == SQLITE_OK || rc == SQLITE_ROW) {
-        if ((rc = sqlite3_step(st)) != SQLITE_ROW)
-            break;
-        if (n == limit) {
-            more = 1;
-            rc = SQLITE_DONE;
-            break;
-        }
-        int64_t id = sqlite3_column_int64(st, 0);
-        const unsigned char *name = sqlite3_column_text(st, 1);
-        char self[48];
-        snprintf(self, sizeof self, "/v1/experiments/%lld", (long long)id);
-        json_array_append_new(
-            items,
-            json_pack("{s:I,s:s,s:I,s:I,s:o,s:{s:s}}", "id", (json_int_t)id,
-                      "name", name ? (const char *)name : "", "measurements",
-                      (json_int_t)sqlite3_column_int64(st, 2), "conditions",
-                      (json_int_t)sqlite3_column_int64(st, 3), "created_at",
-                      gap_time(sqlite3_column_int64(st, 4)), "links", "self",
-                      self));
-        last = id;
-        n++;
-    }
-    sqlite3_finalize(st);
-    store_release(app->store, c);
-    if (rc != SQLITE_DONE) {
-        json_decref(items);
-        http_reply_problem(req, rc == SQLITE_BUSY ? 503 : 500,
-                           rc == SQLITE_BUSY ? "busy" : "internal", "", NULL,
-                           "could not list experiment sets");
-        return;
-    }
-    gap_list_reply(req, items, more, last, limit, "/v1/experiments", "");
+    gap_list_page(req, c, st, rc, limit, gap_exp_list_item, "/v1/experiments",
+                  "", "experiment sets");
+}
+
+static json_t *gap_diag_list_item(sqlite3_stmt *st)
+{
+    int64_t id = sqlite3_column_int64(st, 0);
+    const char *state = (const char *)sqlite3_column_text(st, 2);
+    const unsigned char *err = sqlite3_column_text(st, 5);
+    const unsigned char *cause = sqlite3_column_text(st, 6);
+    int64_t total = sqlite3_column_int64(st, 8);
+    int64_t done = sqlite3_column_int64(st, 9);
+    int is_done = state && strcmp(state, "done") == 0;
+    double progress = is_done ? 1.0
+                      : total ? (double)done / (double)total
+                              : 0.0;
+    char self[48];
+    snprintf(self, sizeof self, "/v1/diagnoses/%lld", (long long)id);
+    return json_pack(
+        "{s:I,s:I,s:s,s:f,s:{s:I,s:I},s:o,s:o,s:o,s:o,s:o,s:{s:s}}", "id",
+        (json_int_t)id, "experiment_id",
+        (json_int_t)sqlite3_column_int64(st, 1), "state",
+        state ? state : "queued", "progress", progress, "jobs", "total",
+        (json_int_t)total, "done", (json_int_t)done, "cause",
+        cause ? json_string((const char *)cause) : json_null(), "shrink",
+        sqlite3_column_type(st, 7) == SQLITE_NULL
+            ? json_null()
+            : json_real(sqlite3_column_double(st, 7)),
+        "error", err ? json_string((const char *)err) : json_null(),
+        "created_at", gap_time(sqlite3_column_int64(st, 3)), "finished_at",
+        gap_time(sqlite3_column_int64(st, 4)), "links", "self", self);
 }
 
 /*
@@ -1480,14 +1496,14 @@ static void api_diagnoses_list(struct http_req *req)
     const char *state_s = http_req_query(req, "state");
     struct store_conn *c;
     sqlite3_stmt *st = NULL;
-    json_t *items;
     long long limit;
-    int64_t before, exp_id = 0, last = 0;
-    int n = 0, more = 0, rc, want = -1;
+    int64_t before, exp_id = 0;
+    int rc, want = -1;
     char filters[96] = "";
 
     if (http_req_query_check(req, allowed) != 0 ||
-        gap_list_query(req, &limit, &before) != 0)
+        http_req_page(req, GAP_LIST_DEFAULT, GAP_LIST_MAX, &limit, &before) !=
+            0)
         return;
     if (exp_s != NULL && util_parse_id(exp_s, &exp_id) != 0) {
         http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query",
@@ -1510,7 +1526,6 @@ static void api_diagnoses_list(struct http_req *req)
     snprintf(filters, sizeof filters, "%s%.20s%s%s",
              exp_s ? "&experiment_id=" : "", exp_s ? exp_s : "",
              want >= 0 ? "&state=" : "", want >= 0 ? states[want] : "");
-    items = json_array();
     c = store_acquire(app->store);
     /* The state of a pending diagnosis comes from its distinct jobs. */
     rc = sqlite3_prepare_v2(
@@ -1545,56 +1560,8 @@ static void api_diagnoses_list(struct http_req *req)
                  : sqlite3_bind_null(st, 3);
     if (rc == SQLITE_OK)
         rc = sqlite3_bind_int64(st, 4, limit + 1);
-    while (rc == SQLITE_OK || rc == SQLITE_ROW) {
-        if ((rc = sqlite3_step(st)) != SQLITE_ROW)
-            break;
-        if (n == limit) {
-            more = 1;
-            rc = SQLITE_DONE;
-            break;
-        }
-        int64_t id = sqlite3_column_int64(st, 0);
-        const char *state = (const char *)sqlite3_column_text(st, 2);
-        const unsigned char *err = sqlite3_column_text(st, 5);
-        const unsigned char *cause = sqlite3_column_text(st, 6);
-        int64_t total = sqlite3_column_int64(st, 8);
-        int64_t done = sqlite3_column_int64(st, 9);
-        int is_done = state && strcmp(state, "done") == 0;
-        double progress = is_done ? 1.0
-                          : total ? (double)done / (double)total
-                                  : 0.0;
-        char self[48];
-        snprintf(self, sizeof self, "/v1/diagnoses/%lld", (long long)id);
-        json_array_append_new(
-            items,
-            json_pack(
-                "{s:I,s:I,s:s,s:f,s:{s:I,s:I},s:o,s:o,s:o,s:o,s:o,s:{s:s}}",
-                "id", (json_int_t)id, "experiment_id",
-                (json_int_t)sqlite3_column_int64(st, 1), "state",
-                state ? state : "queued", "progress", progress, "jobs", "total",
-                (json_int_t)total, "done", (json_int_t)done, "cause",
-                cause ? json_string((const char *)cause) : json_null(),
-                "shrink",
-                sqlite3_column_type(st, 7) == SQLITE_NULL
-                    ? json_null()
-                    : json_real(sqlite3_column_double(st, 7)),
-                "error", err ? json_string((const char *)err) : json_null(),
-                "created_at", gap_time(sqlite3_column_int64(st, 3)),
-                "finished_at", gap_time(sqlite3_column_int64(st, 4)), "links",
-                "self", self));
-        last = id;
-        n++;
-    }
-    sqlite3_finalize(st);
-    store_release(app->store, c);
-    if (rc != SQLITE_DONE) {
-        json_decref(items);
-        http_reply_problem(req, rc == SQLITE_BUSY ? 503 : 500,
-                           rc == SQLITE_BUSY ? "busy" : "internal", "", NULL,
-                           "could not list diagnoses");
-        return;
-    }
-    gap_list_reply(req, items, more, last, limit, "/v1/diagnoses", filters);
+    gap_list_page(req, c, st, rc, limit, gap_diag_list_item, "/v1/diagnoses",
+                  filters, "diagnoses");
 }
 
 static const struct route routes[] = {

@@ -186,12 +186,10 @@ static void api_jobs_list(struct http_req *req)
     struct app *app = http_req_app(req);
     const char *state = http_req_query(req, "state");
     const char *mill = http_req_query(req, "mill");
-    const char *limit_s = http_req_query(req, "limit");
-    const char *cursor = http_req_query(req, "cursor");
     struct api_list_ctx l = {.n = 0};
     struct store_conn *c;
-    long long limit = JOBS_LIST_DEFAULT;
-    int64_t before = 0;
+    long long limit;
+    int64_t before;
     int st = -1, more = 0, mill_ok = 0;
     enum store_err e;
     char *text;
@@ -218,20 +216,9 @@ static void api_jobs_list(struct http_req *req)
             return;
         }
     }
-    if (limit_s != NULL &&
-        util_parse_long(limit_s, 1, JOBS_LIST_MAX, &limit) != 0) {
-        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "limit",
-                           NULL, "limit must be an integer in 1..%d",
-                           JOBS_LIST_MAX);
+    if (http_req_page(req, JOBS_LIST_DEFAULT, JOBS_LIST_MAX, &limit, &before) !=
+        0)
         return;
-    }
-    if (cursor != NULL && util_parse_id(cursor, &before) != 0) {
-        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "cursor",
-                           NULL,
-                           "cursor must be a next_cursor value from "
-                           "an earlier page");
-        return;
-    }
     util_sb_init(&l.sb, 256 * 1024 * 1024);
     util_sb_puts(&l.sb, "{\"items\":[");
     c = store_acquire(app->store);

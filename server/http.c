@@ -213,6 +213,29 @@ int http_req_query_check(struct http_req *req, const char *const *allowed)
     return -1;
 }
 
+int http_req_page(struct http_req *req, long long def, long long max,
+                  long long *limit, int64_t *before)
+{
+    const char *limit_s = http_req_query(req, "limit");
+    const char *cursor = http_req_query(req, "cursor");
+
+    *limit = def;
+    *before = 0;
+    if (limit_s != NULL && util_parse_long(limit_s, 1, max, limit) != 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "limit",
+                           NULL, "limit must be an integer in 1..%lld", max);
+        return -1;
+    }
+    if (cursor != NULL && util_parse_id(cursor, before) != 0) {
+        http_reply_problem(req, MHD_HTTP_BAD_REQUEST, "bad-query", "cursor",
+                           NULL,
+                           "cursor must be a next_cursor value from an "
+                           "earlier page");
+        return -1;
+    }
+    return 0;
+}
+
 json_t *http_req_json_body(struct http_req *req)
 {
     json_error_t jerr;

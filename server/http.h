@@ -51,6 +51,11 @@ const char *http_req_query(const struct http_req *req, const char *key);
 /* Check the query string: every key in allowed (NULL-terminated), none
  * repeated. On failure replies 400 and returns -1. */
 int http_req_query_check(struct http_req *req, const char *const *allowed);
+/* The page of a list request: ?limit= (1..max, default def) and ?cursor=
+ * (a next_cursor of an earlier page: list ids below it; 0 when absent).
+ * On a bad value replies 400 naming it and returns -1. */
+int http_req_page(struct http_req *req, long long def, long long max,
+                  long long *limit, int64_t *before);
 /* The raw body (may be empty). */
 const char *http_req_body(const struct http_req *req, size_t *len);
 /* Parse the body as a JSON object (strict: duplicate keys, trailing bytes,
