@@ -76,6 +76,16 @@ static int window_flag(struct cli_args *a, struct windows *w, int *handled)
     return 0;
 }
 
+/* The --floors values, when given, into *o. */
+static void windows_floors(const struct windows *w, struct gap_opts *o)
+{
+    if (!w->floors)
+        return;
+    o->warmup_rev = w->warmup_rev;
+    o->measure_media_s = w->measure_media_s;
+    o->measure_rev = w->measure_rev;
+}
+
 /* Run every planned spec; 0 on success. */
 static int run_all(const struct gap_plan *p, struct ms_result *res, int threads,
                    const char *what)
@@ -261,11 +271,7 @@ int cli_cmd_diagnose(int argc, char **argv)
                        ce.message);
         goto out;
     }
-    if (w.floors) {
-        o.warmup_rev = w.warmup_rev;
-        o.measure_media_s = w.measure_media_s;
-        o.measure_rev = w.measure_rev;
-    }
+    windows_floors(&w, &o);
     o.settle_s = w.settle_s;
     o.warmup_s = w.warmup_s;
     o.measure_s = w.measure_s;
@@ -441,11 +447,7 @@ int cli_cmd_virtual_lab(int argc, char **argv)
         return cli_usage("virtual-lab: %s", msg);
     struct gap_opts fl;
     gap_opts_defaults(&fl);
-    if (w.floors) {
-        fl.warmup_rev = w.warmup_rev;
-        fl.measure_media_s = w.measure_media_s;
-        fl.measure_rev = w.measure_rev;
-    }
+    windows_floors(&w, &fl);
     if (gap_vlab_plan(&set, (enum gap_effect)e, p, (uint64_t)seed, &fl, &plan,
                       msg, sizeof msg) != MS_OK) {
         cli_usage("virtual-lab: %s", msg);
