@@ -1063,8 +1063,11 @@ static struct pt *cond_pt(struct cond *c, const struct gap_run *run)
  * relative batch-means error,
  *     F = sum_points sum_k (l_k - m)^2 / sum_points (R - 1) mean_k s_k^2
  * (pooled over all points with R >= 2: the seed-to-seed variance over what
- * the batch means claim), and every error is scaled by kappa = sqrt(max(1,
- * F)); a point's error is kappa sqrt(mean_k s_k^2 / R). Batch means over a
+ * the batch means claim; the numerator is the within-group sum of squares
+ * of a one-way analysis of variance, Montgomery, Design and Analysis of
+ * Experiments, 8th ed., §3.3), and every error is scaled by kappa =
+ * sqrt(max(1, F)); a point's error is kappa sqrt(mean_k s_k^2 / R), the
+ * standard error of a mean of R independent runs. Batch means over a
  * few revolutions miss the slow wandering of a small charge between flow
  * patterns, which only another seed shows.
  */
@@ -1422,7 +1425,10 @@ static double effect_lambda(const struct ctx *c, const struct cond *conds,
  * Time dependence of the gap within the temperature series: weighted least
  * squares of every used reading's log ratio r_j = ln(rise_j / rise_sim,j)
  * on t_j - t_bar (t_bar the series' weighted mean time), each series with
- * its own intercept, weights 1 / sigma_j^2 (meas_resid). A calorimeter
+ * its own intercept, weights 1 / sigma_j^2 (meas_resid): the pooled
+ * within-group slope of an analysis of covariance, slope = S_tr / S_tt
+ * over the within-series sums, stderr = sqrt(1 / S_tt) (Montgomery, Design
+ * and Analysis of Experiments, 8th ed., §15.3). A calorimeter
  * losing heat gives a negative slope (the measured rise falls behind);
  * a power error alone gives none. stderr is scaled by the reduced chi^2
  * when > 1. NAN without two series points.
