@@ -180,6 +180,21 @@ static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
     int nh = 0;
     const double r2 = r * r;
     for (int e = 0; e < ncand; e++) {
+        if (cand[e] < 0) { /* a plane patch: its face (dem_mesh_candidates) */
+            const struct mtri *t = &g->t[-1 - cand[e]];
+            double s = vdot(t->n, p) - t->off;
+            if (s <= -r || s >= r)
+                continue;
+            struct hit *x = hit_slot(h, &nh, -s);
+            if (x) {
+                x->tri = -1 - cand[e];
+                x->gap = -s;
+                x->face = 1;
+                for (int k = 0; k < 3; k++)
+                    x->n[k] = t->n[k];
+            }
+            continue;
+        }
         const struct mtri *t = &g->t[cand[e]];
         const double lim = r + t->bulge;   /* 0 unless convex smooth */
         double s = vdot(t->n, p) - t->off; /* > 0: beyond the plane */
@@ -193,6 +208,21 @@ static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
         if (e0 >= lim || e1 >= lim || e2 >= lim)
             continue;
         int in_face = e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0;
+        if (!in_face) {
+            /* Outside an edge by em: the triangle lies behind every edge
+             * line, so the point of its plane nearest p is em or more
+             * from it, and the triangle is at least sqrt(s^2 + em^2)
+             * away (Pythagoras). Beyond the farthest the closest-point
+             * test below accepts (r, or r + sag measured to the smooth
+             * surface), with a slack far above rounding, it is dropped
+             * without that test: the same hits, cheaper (a fine side
+             * wall's near list is mostly the strips beside the one the
+             * medium faces). */
+            const double em = fmax(e0, fmax(e1, e2));
+            const double far = t->smooth ? r + t->sag : r;
+            if (s * s + em * em > far * far * (1.0 + 1e-9))
+                continue;
+        }
         if (t->smooth) {
             struct hit y;
             if (!smooth_hit(t, p, r, s, in_face, &y))
@@ -318,6 +348,94 @@ static int pick_slot(const struct mslot *sl, const int *taken,
     return -1;
 }
 
+/* Room for medium's candidate nm in d->mlist. */
+static ms_err mlist_room(struct dem *d, long nm)
+{
+    if (nm < d->mcap)
+        return MS_OK;
+    long cap = d->mcap ? 2 * d->mcap : 1024;
+    int *nl = realloc(d->mlist, (size_t)cap * sizeof *nl);
+    if (!nl)
+        return MS_ENOMEM;
+    d->mlist = nl;
+    d->mcap = cap;
+    return MS_OK;
+}
+
+/* Squared distance from x to the segment u v. */
+static double seg_dist2(const double x[3], const double u[3], const double v[3])
+{
+    double uv[3], ux[3];
+    for (int k = 0; k < 3; k++) {
+        uv[k] = v[k] - u[k];
+        ux[k] = x[k] - u[k];
+    }
+    double l2 = vdot(uv, uv), f = l2 > 0.0 ? vdot(ux, uv) / l2 : 0.0;
+    f = f < 0.0 ? 0.0 : f > 1.0 ? 1.0 : f;
+    double d2 = 0.0;
+    for (int k = 0; k < 3; k++) {
+        double e = ux[k] - f * uv[k];
+        d2 += e * e;
+    }
+    return d2;
+}
+
+#define MAXPATCH 8 /* plane patches one medium's list can fold */
+
+/* The plane patches among medium p's candidates list[0 .. n) that fold to
+ * their plane (docs/meshes.md#plane-patches): p projects into a triangle
+ * of the patch, and no border edge of the patch comes within move (the
+ * most p moves before the lists are taken again) of that projection, so
+ * wherever p goes until then it projects inside the patch and touches it
+ * only in its face. The border edges that near are of triangles within
+ * sqrt(s^2 + move^2) of p (s: p's distance to the plane), so in the list
+ * when that is below cut; a patch farther off is not folded. pid[] gets
+ * the folding patches; returns their number. */
+static int fold_patches(const struct mesh_grid *g, const int *list, int n,
+                        const double p[3], double cut, double move,
+                        int pid[MAXPATCH])
+{
+    int id[MAXPATCH], ok[MAXPATCH], np = 0;
+    const double far2 = cut * cut - move * move;
+    for (int e = 0; e < n; e++) {
+        const struct mtri *t = &g->t[list[e]];
+        if (t->patch < 0)
+            continue;
+        int a = 0;
+        while (a < np && id[a] != t->patch)
+            a++;
+        if (a == np) {
+            if (np == MAXPATCH)
+                continue; /* its triangles stay listed one by one */
+            id[np] = t->patch;
+            ok[np++] = 0;
+        }
+        if (ok[a] < 0)
+            continue;
+        double s = vdot(t->n, p) - t->off;
+        if (s * s >= far2) {
+            ok[a] = -1;
+            continue;
+        }
+        double x0[3];
+        for (int k = 0; k < 3; k++)
+            x0[k] = p[k] - s * t->n[k];
+        const double *c[4] = {t->a, t->b, t->c, t->a};
+        for (int k = 0; k < 3 && ok[a] >= 0; k++)
+            if ((t->pedge >> k & 1) &&
+                seg_dist2(x0, c[k], c[k + 1]) <= move * move)
+                ok[a] = -1;
+        if (ok[a] >= 0 && vdot(t->m[0], p) <= t->eo[0] &&
+            vdot(t->m[1], p) <= t->eo[1] && vdot(t->m[2], p) <= t->eo[2])
+            ok[a] = 1; /* m[k] lies in the plane: m[k] . x0 = m[k] . p */
+    }
+    int nf = 0;
+    for (int a = 0; a < np; a++)
+        if (ok[a] == 1)
+            pid[nf++] = id[a];
+    return nf;
+}
+
 ms_err dem_mesh_candidates(struct dem *d)
 {
     const struct mesh_grid *g = d->p.geom.mesh;
@@ -334,19 +452,34 @@ ms_err dem_mesh_candidates(struct dem *d)
         int c = mesh_grid_cell(g, p);
         if (c < 0 || g->cls[c] != CELL_SURF)
             continue;
+        const long m0 = nm;
         for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
             if (!mtri_within(&g->t[g->clist[e]], p, cut))
                 continue;
-            if (nm == d->mcap) {
-                long cap = d->mcap ? 2 * d->mcap : 1024;
-                int *nl = realloc(d->mlist, (size_t)cap * sizeof *nl);
-                if (!nl)
-                    return MS_ENOMEM;
-                d->mlist = nl;
-                d->mcap = cap;
-            }
+            if (mlist_room(d, nm) != MS_OK)
+                return MS_ENOMEM;
             d->mlist[nm++] = g->clist[e];
         }
+        /* a folding plane patch is listed once, as -1 - its patch number,
+         * where its first triangle was */
+        int pid[MAXPATCH];
+        int nf = fold_patches(g, &d->mlist[m0], (int)(nm - m0), p, cut,
+                              0.5 * d->skin, pid);
+        if (nf == 0)
+            continue;
+        int done[MAXPATCH] = {0};
+        long w = m0;
+        for (long e = m0; e < nm; e++) {
+            const int tp = g->t[d->mlist[e]].patch;
+            int a = 0;
+            while (a < nf && (tp < 0 || pid[a] != tp))
+                a++;
+            if (a == nf)
+                d->mlist[w++] = d->mlist[e];
+            else if (!done[a]++)
+                d->mlist[w++] = -1 - tp;
+        }
+        nm = w;
     }
     d->mstart[d->n] = (int)nm;
     d->mcut = cut;

@@ -63,9 +63,17 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
     const double h = d->mcut - 0.5 * d->skin;
     const double cut = (h + half) * (1.0 + MESH_NEAR_SLACK);
     int nn = 0;
-    for (int e = c0; e < c0 + nc; e++)
-        if (mtri_within(&g->t[d->mlist[e]], p, cut))
-            d->mnear[c0 + nn++] = d->mlist[e];
+    for (int e = c0; e < c0 + nc; e++) {
+        const int x = d->mlist[e];
+        if (x < 0) { /* a plane patch (dem_mesh.c): its plane's distance */
+            const struct mtri *t = &g->t[-1 - x];
+            double s = vdot(t->n, p) - t->off;
+            if (s > -cut && s < cut)
+                d->mnear[c0 + nn++] = x;
+        } else if (mtri_within(&g->t[x], p, cut)) {
+            d->mnear[c0 + nn++] = x;
+        }
+    }
     for (int k = 0; k < 3; k++)
         ref[k] = p[k];
     d->mnn[i] = nn;

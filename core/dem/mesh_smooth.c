@@ -111,6 +111,31 @@ static void vertex_normal(const struct mesh_grid *g, const struct mtri *t,
         out[j] = l > 0.0 ? sum[j] / l : t->n[j];
 }
 
+/* The triangles round a vertex (incidences inc[lo .. hi)) all in one
+ * plane: their normals within half smooth_pair's "no bend" of the first
+ * one's, so within it of each other (sines add). Then every one of them
+ * passes vertex_normal's tests for every other, the sums are the same for
+ * each, and the normal is computed once into out (1: the fan's centre of a
+ * lid of k slivers costs k, not k^2 for each of the two passes); else 2,
+ * each triangle computes its own. */
+static unsigned char vertex_flat(const struct mesh_grid *g, const int *inc,
+                                 int lo, int hi, double cmerge, double hop,
+                                 double out[3])
+{
+    const struct mtri *f = &g->t[inc[lo] / 3];
+    for (int e = lo + 1; e < hi; e++) {
+        const struct mtri *u = &g->t[inc[e] / 3];
+        double c[3];
+        vcross(f->n, u->n, c);
+        if (vdot(f->n, u->n) <= 0.0 || vdot(c, c) >= 0.16e-24)
+            return 2;
+    }
+    double n0[3];
+    vertex_normal(g, f, inc[lo] % 3, inc, lo, hi, cmerge, hop, NULL, n0);
+    vertex_normal(g, f, inc[lo] % 3, inc, lo, hi, cmerge, hop, n0, out);
+    return 1;
+}
+
 /* How far the smooth surface of t comes in front of its plane, into the
  * cavity (*bulge), and how far it is from the triangle anywhere (*sag),
  * in m: the displacement is quadratic in the barycentric coordinates, so
@@ -156,9 +181,13 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
     const int nv = m->nv, nt = g->nt;
     int *start = calloc((size_t)nv + 1, sizeof *start);
     int *inc = malloc(3 * (size_t)nt * sizeof *inc);
-    if (!start || !inc) {
+    unsigned char *vstate = calloc((size_t)nv, 1);
+    double *vnflat = malloc(3 * (size_t)nv * sizeof *vnflat);
+    if (!start || !inc || !vstate || !vnflat) {
         free(start);
         free(inc);
+        free(vstate);
+        free(vnflat);
         return -1;
     }
     for (int i = 0; i < 3 * nt; i++)
@@ -177,11 +206,24 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
         double sine = 0.0;
         for (int k = 0; k < 3; k++) {
             const int v = m->tri[3 * i + k];
-            double n0[3];
-            vertex_normal(g, t, k, inc, start[v], start[v + 1], cmerge, hop,
-                          NULL, n0);
-            vertex_normal(g, t, k, inc, start[v], start[v + 1], cmerge, hop, n0,
-                          t->vn[k]);
+            if (g->per_triangle) { /* vertex_normal takes no neighbour */
+                for (int j = 0; j < 3; j++)
+                    t->vn[k][j] = t->n[j];
+                continue;
+            }
+            if (!vstate[v])
+                vstate[v] = vertex_flat(g, inc, start[v], start[v + 1], cmerge,
+                                        hop, &vnflat[3 * v]);
+            if (vstate[v] == 1) { /* one plane round v: the same for all */
+                for (int j = 0; j < 3; j++)
+                    t->vn[k][j] = vnflat[3 * v + j];
+            } else {
+                double n0[3];
+                vertex_normal(g, t, k, inc, start[v], start[v + 1], cmerge, hop,
+                              NULL, n0);
+                vertex_normal(g, t, k, inc, start[v], start[v + 1], cmerge, hop,
+                              n0, t->vn[k]);
+            }
             double cr[3];
             vcross(t->vn[k], t->n, cr);
             sine = fmax(sine, sqrt(vdot(cr, cr)));
@@ -208,5 +250,7 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
     }
     free(start);
     free(inc);
-    return 0;
+    free(vstate);
+    free(vnflat);
+    return mesh_patch_build(g, m); /* mesh_patch.c: needs smooth decided */
 }

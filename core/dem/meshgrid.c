@@ -57,6 +57,7 @@ static int load_triangles(struct mesh_grid *g, const struct ms_chamber *c)
     }
     for (int i = 0; i < m->nt; i++) {
         struct mtri *t = &g->t[i];
+        t->patch = -1; /* in no plane patch until mesh_patch_build */
         mesh_to_jar(c, &m->xyz[3 * m->tri[3 * i]], t->a);
         mesh_to_jar(c, &m->xyz[3 * m->tri[3 * i + 1]], t->b);
         mesh_to_jar(c, &m->xyz[3 * m->tri[3 * i + 2]], t->c);
@@ -89,22 +90,27 @@ static int load_triangles(struct mesh_grid *g, const struct ms_chamber *c)
     return 0;
 }
 
-/* A lower bound of the distance from p to triangle t: the plane's and the
- * three edge planes' (the triangle lies behind each), the larger. *inside
- * is set when p projects into the face (then the bound is the distance). */
+/* A lower bound of the distance from p to triangle t: sqrt(s^2 + e^2),
+ * s the distance to the plane and e the largest distance outside an edge
+ * line in the plane (the triangle lies behind each edge line, so the
+ * point of the plane nearest p, p's foot, is e or more from it, and
+ * Pythagoras adds the two; the larger of s and e alone, the bound this
+ * replaced, left a lid fan's slivers round a medium all at the bound s).
+ * *inside is set when p projects into the face (then the bound is the
+ * distance). */
 static double tri_bound(const struct mtri *t, const double p[3], int *inside)
 {
-    double lb = fabs(vdot(t->n, p) - t->off);
+    double s = vdot(t->n, p) - t->off, em = 0.0;
     int in = 1;
     for (int k = 0; k < 3; k++) {
         double e = vdot(t->m[k], p) - t->eo[k];
         if (e > 0.0) {
             in = 0;
-            lb = e > lb ? e : lb;
+            em = e > em ? e : em;
         }
     }
     *inside = in;
-    return lb;
+    return in ? fabs(s) : sqrt(s * s + em * em);
 }
 
 /* Cell range [c0, c1] per axis covered by triangle i's box plus reach. */

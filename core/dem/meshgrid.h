@@ -30,10 +30,28 @@
  * and for each edge (ab, bc, ca) the unit normal m[k] in the triangle's
  * plane pointing away from it with eo[k] = m[k] . (a point of the edge):
  * m[k] . p - eo[k] > 0 is outside that edge (the cheap test of
- * dem_mesh.c). */
+ * dem_mesh.c). The fields a step's first tests read (n, off, bulge, sag,
+ * m, eo, the flags) come first, so that a triangle the step rejects costs
+ * two or three cache lines of its 304 bytes, not five (the corners and
+ * the corner normals are read only for the few that pass). */
 struct mtri {
-    double a[3], b[3], c[3], n[3], off;
+    double n[3], off;
+    /* bulge bounds how far the smooth surface (vn below) comes in front
+     * of the triangle's plane, into the cavity (m; 0 where it is concave,
+     * as a jar's wall: there it lies behind the plane; at most
+     * MESH_BULGE_MAX r, the most the search allows) */
+    double bulge;
+    double sag; /* bounds |q + dq - q| over the triangle (m; 0 if flat) */
     double m[3][3], eo[3];
+    int smooth; /* 0: flat (vn all n) */
+    /* The plane patch (merged counting; mesh_patch.c): the lowest index of
+     * the flat coplanar triangles joined to this one edge to edge, -1 if
+     * none is (or smooth, or per-triangle counting); bit k of pedge set:
+     * edge k (ab, bc, ca) is on the patch's border (no triangle of the
+     * patch across it). */
+    int patch;
+    unsigned char pedge;
+    double a[3], b[3], c[3];
     /* The smooth surface the triangle stands for (merged counting;
      * docs/meshes.md#contacts): the unit normal of that surface at each
      * corner (vn[0] at a, vn[1] at b, vn[2] at c), the angle-weighted mean
@@ -41,14 +59,8 @@ struct mtri {
      * MESH_MERGE_DEG of this one's whose bend from it is below the
      * MESH_SMOOTH_HOP r hop (mesh_smooth_build); smooth is 0 when all three are
      * n (a flat patch, a real corner, or per-triangle counting), and then the
-     * triangle is flat; bulge bounds how far the smooth surface comes in front
-     * of the triangle's plane, into the cavity (m; 0 where it is concave,
-     * as a jar's wall: there it lies behind the plane; at most
-     * MESH_BULGE_MAX r, the most the search allows). */
+     * triangle is flat. */
     double vn[3][3];
-    double bulge;
-    double sag; /* bounds |q + dq - q| over the triangle (m; 0 if flat) */
-    int smooth;
 };
 
 /* One smooth surface: neighbouring normals within this (degrees). */
@@ -112,6 +124,14 @@ void mesh_grid_free(struct mesh_grid *g); /* NULL-safe */
  * but for some corner normals: free it).
  */
 int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r);
+
+/*
+ * The plane patches of grid g (struct mtri's patch, pedge; mesh_patch.c),
+ * from the edges of mesh m, once the smooth surface is known (a smooth
+ * triangle is no part of one). 0, or -1 out of memory (then no triangle
+ * is in a patch: the results are the same, only dearer).
+ */
+int mesh_patch_build(struct mesh_grid *g, const struct ms_mesh *m);
 
 /* mesh_grid_new calls since the process started: the count
  * tests/core/test_prepare.c checks (a mesh job builds one grid). */
@@ -237,16 +257,23 @@ static inline void mtri_smooth_at(const struct mtri *t, const double q[3],
 }
 
 /* Is triangle t within dist of p? The plane, then the three edge planes
- * (each a lower bound of the distance), then the closest point. */
+ * (each a lower bound of the distance), then the two together (s^2 + e^2,
+ * Pythagoras: meshgrid.c tri_bound; with a slack far above rounding, so
+ * it drops only what the closest point would), then the closest point. */
 static inline int mtri_within(const struct mtri *t, const double p[3],
                               double dist)
 {
-    double s = vdot(t->n, p) - t->off;
+    double s = vdot(t->n, p) - t->off, em = 0.0;
     if (s <= -dist || s >= dist)
         return 0;
-    for (int k = 0; k < 3; k++)
-        if (vdot(t->m[k], p) - t->eo[k] >= dist)
+    for (int k = 0; k < 3; k++) {
+        double e = vdot(t->m[k], p) - t->eo[k];
+        if (e >= dist)
             return 0;
+        em = e > em ? e : em;
+    }
+    if (s * s + em * em > dist * dist * (1.0 + 1e-9))
+        return 0;
     double q[3], dx[3];
     mtri_closest(t, p, q);
     for (int k = 0; k < 3; k++)

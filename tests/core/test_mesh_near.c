@@ -10,8 +10,11 @@
  * triangle of the whole mesh within r of the medium (brute force over all
  * triangles), be in the candidates' order, and be refreshed as the medium
  * moves on; and at the side wall it must be under 3/4 of the candidate
- * list it comes from (its reason to exist; at the lid's centre every fan
- * sliver is within r, and both lists hold them all).
+ * list it comes from (its reason to exist). A lid's fan is one plane patch
+ * (core/dem/mesh_patch.c): a triangle within r may be in the list as its
+ * patch, and a listed patch must have the medium projecting inside it; at
+ * the lid's centre, where every fan sliver is within r, the list holds
+ * a few entries, not the thousand slivers.
  */
 #include <math.h>
 #include <stdio.h>
@@ -92,6 +95,8 @@ static void test_near_lists(void)
     CHECK(g != NULL);
     if (!g)
         return;
+    /* the smooth surface and the plane patches, as a job has them */
+    CHECK(mesh_smooth_build(g, &m, r) == 0);
 
     enum { N = 48, STEPS = 120 };
     struct dem *d = calloc(1, sizeof *d);
@@ -108,7 +113,7 @@ static void test_near_lists(void)
     CHECK(dem_mesh_candidates(d) == MS_OK);
 
     long missing = 0, unordered = 0, near_sum = 0, cand_sum = 0, hits = 0;
-    long refreshes = 0, calls = 0;
+    long refreshes = 0, calls = 0, folded = 0, outside = 0, centre_sum = 0;
     const double half = 0.5 * d->skin, stride = d->skin / 40.0;
     for (int i = 0; i < N; i++) {
         double *p = &d->xj[3 * i];
@@ -143,15 +148,36 @@ static void test_near_lists(void)
                     unordered++;
                 e++;
             }
-            /* every triangle of the mesh within r is in it */
+            if (i % 4 == 3)
+                centre_sum += nn;
+            /* every triangle of the mesh within r is in it, itself or as
+             * its plane patch */
             for (int t = 0; t < g->nt; t++) {
                 if (!mtri_within(&g->t[t], p, r))
                     continue;
                 hits++;
                 int in = 0;
                 for (int k = 0; k < nn && !in; k++)
-                    in = cand[k] == t;
+                    in = cand[k] == t ||
+                         (g->t[t].patch >= 0 && cand[k] == -1 - g->t[t].patch);
                 missing += !in;
+            }
+            /* a listed plane patch: the medium projects into one of its
+             * triangles (brute force), so it touches the patch only in
+             * its face, which is what the step tests */
+            for (int k = 0; k < nn; k++) {
+                if (cand[k] >= 0)
+                    continue;
+                folded++;
+                int in = 0;
+                for (int t = 0; t < g->nt && !in; t++) {
+                    const struct mtri *u = &g->t[t];
+                    in = u->patch == -1 - cand[k] &&
+                         vdot(u->m[0], p) <= u->eo[0] &&
+                         vdot(u->m[1], p) <= u->eo[1] &&
+                         vdot(u->m[2], p) <= u->eo[2];
+                }
+                outside += !in;
             }
         }
     }
@@ -161,7 +187,15 @@ static void test_near_lists(void)
            "%.1f\n",
            calls, hits, missing, unordered, refreshes,
            (double)near_sum / (calls / 4), (double)cand_sum / (calls / 4));
-    CHECK(hits > 1000); /* the walks did touch the walls */
+    printf("  %ld plane patches listed, %ld with the medium outside them; "
+           "at the lid's centre the near list holds %.1f entries on "
+           "average\n",
+           folded, outside, (double)centre_sum / (calls / 4));
+    CHECK(hits > 1000);        /* the walks did touch the walls */
+    CHECK(folded > calls / 8); /* the lids' media fold their fan */
+    CHECK(outside == 0);
+    /* the fan's thousand slivers are one entry at its centre */
+    CHECK(centre_sum < 4 * (calls / 4));
     CHECK(missing == 0);
     CHECK(unordered == 0);
     CHECK(refreshes > N && refreshes < calls); /* kept, and renewed */
