@@ -38,7 +38,11 @@
  *   starts to pay (MS_THREADS_MIN_MEDIA, docs/validation.md#threads).
  * Every case runs the same windows: settle 0.05 s, warm-up 0.05 s, measure
  * 0.1 s (--quick: 0.02 / 0.02 / 0.03 s, and no 10,000-media rows). The
- * figures come from the core's own performance block (whole run).
+ * figures come from the core's own performance block (the stepping: settle,
+ * warm-up and window); "setup s" is the rest of the job's ms_run_spec (the
+ * mesh grid, its smooth surface and patches, placement, the engine), and
+ * each mesh row also prints its whole job's cost per particle-step against
+ * its twin's (a --quick window weighs the setup more than a real job).
  */
 #include "cmds.h"
 
@@ -67,6 +71,8 @@ struct bench_row {
     int media, threads;
     unsigned long long steps;
     double wall_s, pps, ns_per;
+    double setup_s; /* the job's time outside the stepping: ms_prepare (the
+                       mesh grid, smooth surface, placement) and the engine */
     double pdrive_w, cf_hz, se_normal_j; /* the physics, for mesh vs analytic */
     int mesh_segments, triangles;
     const struct bench_case *c;
@@ -210,7 +216,9 @@ static void run_case(const struct bench_case *c, int quick, int threads,
         snprintf(row->error, sizeof row->error, "cannot start the busy loop");
         return;
     }
+    const double job_t0 = ms_mono_s();
     ms_err rc = ms_run_spec(&spec, &opts, &res, msg, sizeof msg);
+    const double job_s = ms_mono_s() - job_t0;
     bench_busy_stop(busy);
     ms_mesh_free(&mesh);
     if (rc != MS_OK) {
@@ -222,6 +230,7 @@ static void run_case(const struct bench_case *c, int quick, int threads,
     row->simd = res.performance.simd;
     row->steps = (unsigned long long)res.performance.steps;
     row->wall_s = res.performance.wall_s;
+    row->setup_s = job_s > row->wall_s ? job_s - row->wall_s : 0.0;
     row->pps = res.performance.particle_steps_per_s;
     if (!(row->pps > 0.0) && row->wall_s > 0.0)
         row->pps = (double)row->steps * row->media / row->wall_s;
@@ -260,6 +269,16 @@ static json_t *num_or_null(double d)
     return isfinite(d) ? json_real(d) : json_null();
 }
 
+/* The whole job's cost per particle-step of mesh row m against its twin
+ * t: the stepping and the setup (wall_s + setup_s) over the steps. A
+ * short --quick window weighs the setup more than a real job's would. */
+static double job_ratio(const struct bench_row *m, const struct bench_row *t)
+{
+    double cm = (m->wall_s + m->setup_s) / ((double)m->steps * m->media);
+    double ct = (t->wall_s + t->setup_s) / ((double)t->steps * t->media);
+    return cm / ct;
+}
+
 static int print_json(const struct bench_row *rows, size_t n, int cores)
 {
     json_t *arr = json_array();
@@ -272,16 +291,17 @@ static int print_json(const struct bench_row *rows, size_t n, int cores)
     for (size_t i = 0; i < n; i++) {
         const struct bench_row *r = &rows[i];
         json_t *e = json_pack(
-            "{s:s, s:i, s:i, s:s, s:I, s:o, s:o, s:o, s:o, s:o, s:o, s:o}",
+            "{s:s, s:i, s:i, s:s, s:I, s:o, s:o, s:o, s:o, s:o, s:o, s:o, "
+            "s:o}",
             "case", r->name, "media", r->media, "threads", r->threads, "simd",
             path_name(r->simd), "steps", (json_int_t)r->steps, "wall_s",
-            num_or_null(r->wall_s), "particle_steps_per_s",
-            num_or_null(r->ok ? r->pps : NAN), "ns_per_particle_step",
-            num_or_null(r->ok ? r->ns_per : NAN), "power_drive_w",
-            num_or_null(r->ok ? r->pdrive_w : NAN), "collision_frequency_hz",
-            num_or_null(r->ok ? r->cf_hz : NAN), "mean_se_normal_j",
-            num_or_null(r->ok ? r->se_normal_j : NAN), "error",
-            r->ok ? json_null() : json_string(r->error));
+            num_or_null(r->wall_s), "setup_s", num_or_null(r->setup_s),
+            "particle_steps_per_s", num_or_null(r->ok ? r->pps : NAN),
+            "ns_per_particle_step", num_or_null(r->ok ? r->ns_per : NAN),
+            "power_drive_w", num_or_null(r->ok ? r->pdrive_w : NAN),
+            "collision_frequency_hz", num_or_null(r->ok ? r->cf_hz : NAN),
+            "mean_se_normal_j", num_or_null(r->ok ? r->se_normal_j : NAN),
+            "error", r->ok ? json_null() : json_string(r->error));
         if (e == NULL || json_array_append_new(arr, e) != 0)
             goto out;
         const struct bench_row *t = twin_of(rows, n, r);
@@ -292,6 +312,8 @@ static int print_json(const struct bench_row *rows, size_t n, int cores)
             json_object_set_new(e, "cost_vs_twin",
                                 num_or_null(r->ns_per / t->ns_per));
             json_object_set_new(e, "cost_goal", json_real(r->c->goal));
+            json_object_set_new(e, "job_cost_vs_twin",
+                                num_or_null(job_ratio(r, t)));
         }
     }
     if (jsonout_write(stdout, o, 2) != 0)
@@ -306,8 +328,8 @@ static void print_table(const struct bench_row *rows, size_t n, int cores)
 {
     printf("millsim %s bench: %d core%s\n\n", MS_VERSION, cores,
            cores == 1 ? "" : "s");
-    printf("%-18s %7s %7s %-6s %10s %9s %16s %10s\n", "case", "media",
-           "threads", "path", "steps", "wall s", "particle-steps/s",
+    printf("%-18s %7s %7s %-6s %10s %9s %8s %16s %10s\n", "case", "media",
+           "threads", "path", "steps", "wall s", "setup s", "particle-steps/s",
            "ns/p-step");
     for (size_t i = 0; i < n; i++) {
         const struct bench_row *r = &rows[i];
@@ -316,9 +338,9 @@ static void print_table(const struct bench_row *rows, size_t n, int cores)
                    r->threads, path_name(r->simd), r->error);
             continue;
         }
-        printf("%-18s %7d %7d %-6s %10llu %9.3f %16.4g %10.1f\n", r->name,
+        printf("%-18s %7d %7d %-6s %10llu %9.3f %8.3f %16.4g %10.1f\n", r->name,
                r->media, r->threads, path_name(r->simd), r->steps, r->wall_s,
-               r->pps, r->ns_per);
+               r->setup_s, r->pps, r->ns_per);
     }
     /* The two paths of the pair law, side by side (one thread). */
     for (size_t i = 0; i + 1 < n; i++) {
@@ -359,9 +381,9 @@ static void print_table(const struct bench_row *rows, size_t n, int cores)
         if (t == NULL)
             continue;
         printf("\ncost per particle-step, %s (%d triangles) vs %s: %.2fx "
-               "(goal <= %.1f)",
+               "(goal <= %.1f); the whole job with its setup %.2fx",
                m->name, m->triangles, t->name, m->ns_per / t->ns_per,
-               m->c->goal);
+               m->c->goal, job_ratio(m, t));
         printf("\n%s vs %s: P_drive %+.2f %%, CF %+.2f %%, mean SE_normal "
                "%+.2f %%",
                m->name, t->name, 100.0 * (m->pdrive_w / t->pdrive_w - 1.0),

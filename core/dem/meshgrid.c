@@ -304,7 +304,8 @@ struct mesh_grid *mesh_grid_new(const struct ms_chamber *c, double reach,
 
 /*
  * Inside? Parity of the crossings of a ray from p along +x (Jordan; e.g.
- * O'Rourke, Computational Geometry in C, §7.4). The ray starts a hair off
+ * O'Rourke, Computational Geometry in C, §7.4), up to the first empty
+ * cell, whose class is known. The ray starts a hair off
  * p in y and z, by amounts no lattice or mesh coordinate shares, so it
  * meets no edge or vertex exactly. It runs along p's row of cells; a
  * crossing counts in the cell that holds it, so a triangle listed in
@@ -322,6 +323,13 @@ static int inside(const struct mesh_grid *g, const double p[3])
     int cross = 0;
     for (int x = x0; x < g->nc[0]; x++) {
         int c = c0 - x0 + x;
+        /* An empty cell ahead: its class (the flood fill's) is the side
+         * the ray is on there, so p is on it when the crossings before it
+         * are even. The ray stops at the first one instead of running to
+         * the grid's end (a medium's escape check at each rebuild was
+         * most of the mesh's cost of a rebuild in a 16k-triangle jar). */
+        if (x > x0 && g->cls[c] != CELL_SURF)
+            return cross ^ (g->cls[c] == CELL_IN);
         double xlo = g->glo[0] + x * g->h, xhi = xlo + g->h;
         for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
             const struct mtri *t = &g->t[g->clist[e]];
