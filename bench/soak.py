@@ -41,12 +41,10 @@ It prints its figures (and writes them to --out); exit 0 when every
 check held, 1 otherwise.
 """
 import argparse
-import errno
 import http.client
 import json
 import os
 import random
-import socket
 import sqlite3
 import subprocess
 import sys
@@ -77,36 +75,6 @@ def cube_obj(n, side=50):
               for x, y, z in CUBE_V]
     lines += ["f %d %d %d %d" % q for q in CUBE_F]
     return ("\n".join(lines) + "\n").encode()
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
-def fill(path):
-    """Write zeros into path until its file system is full."""
-    chunk = b"\0" * 65536
-    with open(path, "wb", buffering=0) as f:
-        while True:
-            try:
-                f.write(chunk)
-            except OSError as e:
-                if e.errno != errno.ENOSPC:
-                    raise
-                if len(chunk) == 1:
-                    return
-                chunk = chunk[:len(chunk) // 16 or 1]
-
-
-def pct(xs, p):
-    if not xs:
-        return float("nan")
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(p / 100.0 * len(xs)))]
 
 
 class Load:
@@ -294,23 +262,12 @@ class Load:
             conn.close()
 
 
-def metric(d, name):
-    try:
-        st, _, text = d.request("GET", "/metrics")
-    except (OSError, http.client.HTTPException):
-        return None
-    for line in text.splitlines():
-        if line.startswith(name + " "):
-            return float(line.rsplit(" ", 1)[1])
-    return None
-
-
 def hard_link_attempt(binary, d, port):
     """A second daemon on a hard link of the live database: refused."""
     link = d.db + ".link"
     os.link(d.db, link)
     try:
-        other = msd.Daemon(binary, ["--listen", "127.0.0.1:%d" % free_port()],
+        other = msd.Daemon(binary, ["--listen", "127.0.0.1:%d" % msd.free_port()],
                            db=link)
         try:
             other.start(timeout=30)
@@ -347,7 +304,7 @@ def run(args, figures):
         return cond
 
     rnd = random.Random(19)
-    port = free_port()
+    port = msd.free_port()
     d = msd.Daemon(args.millsimd, [])
     mnt = None
     if os.geteuid() == 0:
@@ -378,7 +335,7 @@ def run(args, figures):
         linked = None
         while time.time() - load.t0 < args.seconds:
             now = time.time() - load.t0
-            q = metric(d, "millsim_queue_depth")
+            q = msd.metric(d, "millsim_queue_depth")
             load.hold = q is not None and q > MAX_QUEUED
             if done_kills < len(kills) and now >= kills[done_kills]:
                 t = time.time()
@@ -401,7 +358,7 @@ def run(args, figures):
                 full = [time.time(), None]
                 with load.lock:
                     load.windows.append((full[0], full[0] + FULL_S + 10))
-                fill(filler)
+                msd.fill_disk(filler)
                 print("%6.1f s: disk full" % now, flush=True)
             if full and full[1] is None and time.time() - full[0] >= FULL_S:
                 os.unlink(os.path.join(mnt, "filler"))
@@ -414,8 +371,8 @@ def run(args, figures):
             t.join(120)
         drain_t = time.time()
         while time.time() - drain_t < 900:
-            q = metric(d, "millsim_queue_depth")
-            r = metric(d, 'millsim_workers{status="busy"}')
+            q = msd.metric(d, "millsim_queue_depth")
+            r = msd.metric(d, 'millsim_workers{status="busy"}')
             if q == 0 and r == 0:
                 break
             time.sleep(1)
@@ -440,8 +397,8 @@ def run(args, figures):
         "requests": n, "per_s": round(n / args.seconds, 1),
         "status": {str(k): v for k, v in sorted(load.status.items())},
         "connection_errors": load.errors,
-        "p50_ms": round(pct(load.lat, 50) * 1e3, 1),
-        "p99_ms": round(pct(load.lat, 99) * 1e3, 1),
+        "p50_ms": round(msd.pct(load.lat, 50) * 1e3, 1),
+        "p99_ms": round(msd.pct(load.lat, 99) * 1e3, 1),
         "kills": len(restarts),
         "restart_s_max": round(max(restarts or [0]), 2),
         "hard_link_refused": bool(linked and linked[0]),

@@ -39,6 +39,7 @@ static size_t m_nroutes;
 static atomic_uint_fast64_t m_rejects[METRICS_REJECT_COUNT];
 static atomic_int m_inflight;
 static atomic_int m_conn_open;
+static atomic_llong m_mesh_uploading;
 static atomic_uint_fast64_t m_jobs_done, m_jobs_failed, m_jobs_cancelled;
 static atomic_uint_fast64_t m_job_us, m_job_count;
 static atomic_uint_fast64_t m_particle_steps;
@@ -113,6 +114,11 @@ void metrics_conn_refused(void)
 void metrics_conn_open(int delta)
 {
     atomic_fetch_add_explicit(&m_conn_open, delta, memory_order_relaxed);
+}
+
+void metrics_mesh_uploading(long long delta)
+{
+    atomic_fetch_add_explicit(&m_mesh_uploading, delta, memory_order_relaxed);
 }
 
 void metrics_inflight(int delta)
@@ -257,6 +263,14 @@ char *metrics_render(const int64_t *jobs_by_state, size_t nstates,
                   "# TYPE millsim_http_connections_open gauge\n"
                   "millsim_http_connections_open %d\n",
                   atomic_load_explicit(&m_conn_open, memory_order_relaxed));
+    strbuf_printf(&sb,
+                  "# HELP millsim_mesh_upload_bytes Bytes of mesh uploads on "
+                  "their way in: each reserves its Content-Length (else "
+                  "--max-mesh-bytes) of the 4 x --max-mesh-bytes bound.\n"
+                  "# TYPE millsim_mesh_upload_bytes gauge\n"
+                  "millsim_mesh_upload_bytes %lld\n",
+                  (long long)atomic_load_explicit(&m_mesh_uploading,
+                                                  memory_order_relaxed));
     strbuf_puts(&sb, "# HELP millsim_jobs Jobs in the database, by state.\n"
                      "# TYPE millsim_jobs gauge\n");
     for (size_t i = 0; i < nstates; i++)

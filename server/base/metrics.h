@@ -51,6 +51,10 @@ void metrics_conn_refused(void);
  * gauge, the daemon's own count of what it holds. */
 void metrics_conn_open(int delta);
 
+/* Mesh upload bytes reserved (+) or given back (-) within the uploads'
+ * bound (http.c): the gauge of what is on its way in now. */
+void metrics_mesh_uploading(long long delta);
+
 /* The disk state rendered with the other gauges (store_disk_*). */
 struct metrics_disk {
     int full;             /* the last write failed: the disk is full */

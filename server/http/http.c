@@ -373,6 +373,7 @@ static int http_mesh_reserve(struct http_req *req)
         return -1;
     }
     req->mesh_reserved = want;
+    metrics_mesh_uploading(want);
     return 0;
 }
 
@@ -685,8 +686,10 @@ static void http_on_completed(void *cls, struct MHD_Connection *conn,
                 req->path, req->status, dt * 1e3);
     if (req->stream != NULL && req->stream_free != NULL)
         req->stream_free(req->stream_ctx); /* replied, never sent */
-    if (req->mesh_reserved > 0)
+    if (req->mesh_reserved > 0) {
         atomic_fetch_sub(&h->mesh_inflight, req->mesh_reserved);
+        metrics_mesh_uploading(-req->mesh_reserved);
+    }
     free(req->body);
     free(req->resp);
     for (size_t i = 0; i < req->nheaders; i++) {

@@ -3,6 +3,7 @@
 A Daemon starts millsimd on 127.0.0.1 with port 0 and --port-file, on a
 database in a temporary directory, and talks to it with http.client.
 """
+import errno
 import http.client
 import json
 import os
@@ -65,16 +66,63 @@ def log_text(d):
         return fh.read()
 
 
-def metric(d, name):
-    """The value of the unlabelled sample `name` in d's /metrics, or None."""
-    st, _, text = d.request("GET", "/metrics")
-    if st != 200:
-        return None
+def sample(text, name, label=None):
+    """The value of the sample `name` (with {label} when given, for example
+    'kind="meshes"') in a /metrics text, or None."""
+    key = name if label is None else "%s{%s}" % (name, label)
     for line in text.splitlines():
-        parts = line.split()
-        if len(parts) == 2 and parts[0] == name:
-            return float(parts[1])
+        if line.startswith(key + " "):
+            return float(line.rsplit(" ", 1)[1])
     return None
+
+
+def metric(d, name, label=None):
+    """The value of the sample `name` ({label}) in d's /metrics, or None,
+    also when the daemon does not answer (it may be restarting)."""
+    try:
+        st, _, text = d.request("GET", "/metrics")
+    except (OSError, http.client.HTTPException):
+        return None
+    return sample(text, name, label) if st == 200 else None
+
+
+def free_port():
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def pct(xs, p):
+    """The p-th percentile of xs (nearest rank), NaN when xs is empty."""
+    if not xs:
+        return float("nan")
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(p / 100.0 * len(xs)))]
+
+
+def fill_disk(path):
+    """Write path until its file system is full, to the last byte;
+    -> bytes written."""
+    n = 0
+    block = b"\0" * 65536
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o600)
+    try:
+        while True:
+            try:
+                k = os.write(fd, block)
+            except OSError as e:
+                if e.errno != errno.ENOSPC:
+                    raise
+                block = block[:len(block) // 2]
+                if not block:
+                    return n
+                continue
+            n += k
+    finally:
+        os.close(fd)
 
 
 class Failures:

@@ -16,7 +16,6 @@ it as an I/O error today). Then:
     counted once.
 Needs root (mount); elsewhere it prints SKIP and exits 77.
 """
-import errno
 import os
 import subprocess
 import sys
@@ -28,34 +27,11 @@ import msd  # noqa: E402
 SKIP = 77
 
 
-def fill(path):
-    """Write zeros into path until the filesystem is full."""
-    chunk = b"\0" * 65536
-    with open(path, "wb", buffering=0) as f:
-        while True:
-            try:
-                f.write(chunk)
-            except OSError as e:
-                if e.errno != errno.ENOSPC:
-                    raise
-                if len(chunk) == 1:
-                    return
-                chunk = chunk[:len(chunk) // 16 or 1]
-
-
 def log_lines(d, event):
     with open(os.path.join(d.tmp, "daemon.log"), "rb") as f:
         text = f.read().decode("utf-8", "replace")
     return [ln for ln in text.splitlines()
             if len(ln.split()) > 2 and ln.split()[2] == event]
-
-
-def metric(d, name):
-    st, _, text = d.request("GET", "/metrics")
-    for line in text.splitlines():
-        if line.startswith(name + " "):
-            return float(line.rsplit(" ", 1)[1])
-    return None
 
 
 def run(f, binary):
@@ -85,7 +61,7 @@ def full_disk(f, d, filler):
     f.check(st == 202, "POST: 202")
     jid = job["id"]
     d.wait_job(jid, states=("running",), timeout=30)
-    fill(filler)
+    msd.fill_disk(filler)
     f.check(msd.eventually(lambda: log_lines(d, "job_store"), 60),
             "the failed write of the result is logged")
     st, _, job = d.request("GET", "/v1/jobs/%d" % jid)
@@ -94,10 +70,10 @@ def full_disk(f, d, filler):
             "%d %s" % (st, job.get("state")))
     # a few retries fail meanwhile, each counted
     f.check(msd.eventually(
-        lambda: (metric(d, "millsim_job_store_retries_total") or 0) >= 2, 30),
+        lambda: (msd.metric(d, "millsim_job_store_retries_total") or 0) >= 2, 30),
         "the retries are counted")
     f.check(not log_lines(d, "job_done"), "no job_done while the disk is full")
-    f.check(metric(d, 'millsim_jobs_completed_total{result="done"}') == 0,
+    f.check(msd.metric(d, 'millsim_jobs_completed_total{result="done"}') == 0,
             "not counted done")
     os.unlink(filler)
     job = d.wait_job(jid, timeout=60)
@@ -107,7 +83,7 @@ def full_disk(f, d, filler):
     # done (by design): wait for them, then count exactly.
     msd.eventually(lambda: log_lines(d, "job_done"), 10)
     f.check(len(log_lines(d, "job_done")) == 1, "job_done logged once")
-    f.check(msd.eventually(lambda: metric(
+    f.check(msd.eventually(lambda: msd.metric(
         d, 'millsim_jobs_completed_total{result="done"}') == 1, 10),
         "counted done once")
 

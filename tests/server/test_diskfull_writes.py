@@ -21,7 +21,6 @@ which CTest reports as skipped (CI runs as root, so CI never skips it).
    the next job is accepted and runs, and every acknowledged job is in
    the database, which passes PRAGMA integrity_check.
 """
-import errno
 import os
 import sqlite3
 import subprocess
@@ -36,34 +35,6 @@ SANITIZED = bool(os.environ.get("MS_SANITIZED"))
 LONG = {"settle_s": 0.01, "warmup_s": 0.01,
         "measure_s": 0.5 if SANITIZED else 1.5}
 SIZE = "4m"
-
-
-def fill(path):
-    """Write path until the file system is full; -> bytes written."""
-    n = 0
-    block = b"\0" * 65536
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o600)
-    try:
-        while True:
-            try:
-                k = os.write(fd, block)
-            except OSError as e:
-                if e.errno != errno.ENOSPC:
-                    raise
-                block = block[:len(block) // 2]
-                if not block:
-                    return n
-                continue
-            n += k
-    finally:
-        os.close(fd)
-
-
-def metric(text, name):
-    for line in text.splitlines():
-        if line.startswith(name + " "):
-            return float(line.split()[1])
-    return None
 
 
 def run_full(f, binary, mnt):
@@ -90,8 +61,8 @@ def run_full(f, binary, mnt):
                 break
             time.sleep(0.01)
         st, _, m0 = d.request("GET", "/metrics")
-        done_before = metric(m0, 'millsim_jobs_completed_total{result="done"}')
-        print("filled %d bytes" % fill(filler))
+        done_before = msd.sample(m0, 'millsim_jobs_completed_total{result="done"}')
+        print("filled %d bytes" % msd.fill_disk(filler))
         full = None
         statuses = {}
         for seed in range(100, 400):
@@ -117,10 +88,10 @@ def run_full(f, binary, mnt):
                 hz.get("disk") == "full" and "retry-after" in h,
                 "/healthz: 503 disk_full (%s %s)" % (st, hz))
         st, _, m = d.request("GET", "/metrics")
-        f.check(metric(m, "millsim_db_disk_full") == 1,
+        f.check(msd.sample(m, "millsim_db_disk_full") == 1,
                 "/metrics: millsim_db_disk_full 1")
-        f.check((metric(m, "millsim_db_disk_full_errors_total") or 0) >= 1 and
-                (metric(m, 'millsim_http_rejected_total{reason="disk_full"}')
+        f.check((msd.sample(m, "millsim_db_disk_full_errors_total") or 0) >= 1 and
+                (msd.sample(m, 'millsim_http_rejected_total{reason="disk_full"}')
                  or 0) >= 1, "/metrics counts the full disk")
         st, _, j1 = d.request("GET", "/v1/jobs/%d" % accepted[0])
         f.check(st == 200 and j1["state"] == "done", "reads still answer")
@@ -146,7 +117,7 @@ def run_full(f, binary, mnt):
         f.check(not any("job_done" in ln for ln in lines),
                 "no job_done for a result that was not stored")
         st, _, m = d.request("GET", "/metrics")
-        f.check(metric(m, 'millsim_jobs_completed_total{result="done"}') ==
+        f.check(msd.sample(m, 'millsim_jobs_completed_total{result="done"}') ==
                 done_before, "no done counted for it")
         st, _, lj = d.request("GET", "/v1/jobs/%d" % long_job["id"])
         f.check(lj["state"] != "done" or lj["result"] is not None,
@@ -166,7 +137,7 @@ def run_full(f, binary, mnt):
         if st == 202:
             accepted.append(j["id"])
             f.check(d.wait_job(j["id"])["state"] == "done", "and runs")
-        f.check(msd.eventually(lambda: metric(
+        f.check(msd.eventually(lambda: msd.sample(
             d.request("GET", "/metrics")[2], "millsim_db_disk_full") == 0, 10),
                 "/metrics: millsim_db_disk_full 0")
         d.stop()

@@ -51,13 +51,6 @@ def get_from(port, source, path, timeout=10):
         c.close()
 
 
-def metric(text, name):
-    for line in text.splitlines():
-        if line.startswith(name + " "):
-            return float(line.split()[1])
-    return None
-
-
 def paths_and_numbers(f, binary):
     d = msd.Daemon(binary, ["--workers", "1"]).start()
     try:
@@ -194,7 +187,7 @@ def per_ip(f, binary):
         deadline, n = time.time() + 5, None
         while time.time() < deadline:
             st, m = get_from(d.port, "127.0.0.2", "/metrics")
-            n = metric(m, 'millsim_http_connections_refused_total'
+            n = msd.sample(m, 'millsim_http_connections_refused_total'
                           '{reason="per_ip_limit"}') if st == 200 else None
             if n is not None and n >= 3:
                 break
@@ -280,7 +273,7 @@ def reserve(f, binary):
         memo = {}
         while True:
             st, m = get_from(d.port, "127.0.0.2", "/metrics")
-            n = metric(m, 'millsim_http_connections_refused_total'
+            n = msd.sample(m, 'millsim_http_connections_refused_total'
                           '{reason="per_ip_limit"}')
             c = client_states(socks, memo)
             if (c["connecting"] == 0 and n == c["closed"] + c["reset"]) \
@@ -291,7 +284,7 @@ def reserve(f, binary):
         # the daemon a moment to see it go before counting what it holds.
         time.sleep(1.0)
         st, m = get_from(d.port, "127.0.0.2", "/metrics")
-        held = metric(m, "millsim_http_connections_open") if st == 200 \
+        held = msd.sample(m, "millsim_http_connections_open") if st == 200 \
             else None
         print("clients: %s; refused (metric): %s; held by the daemon "
               "(metric, with this request): %s" % (c, n, held))

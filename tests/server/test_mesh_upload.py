@@ -226,8 +226,10 @@ def one_copy(f, binary):
 
 
 def small_cap(f, binary):
-    d = msd.Daemon(binary, ["--workers", "1", "--max-mesh-bytes",
-                            "2000000"]).start()
+    # the held uploads below stay idle while the test waits on the daemon:
+    # a long --connection-timeout keeps them open on a loaded machine
+    d = msd.Daemon(binary, ["--workers", "1", "--max-mesh-bytes", "2000000",
+                            "--connection-timeout", "600"]).start()
     try:
         body = cube_obj(50, 2000001)
         st, p = declare(d, "/v1/meshes", "application/octet-stream",
@@ -253,15 +255,20 @@ def small_cap(f, binary):
                       b"Content-Length: 2000000\r\n\r\n" + b"x" * 100)
             held.append(s)
         probe = cube_obj(50, 5000)
-        # under a sanitizer the daemon takes longer to read the four
-        # held uploads' first bytes: wait for it, longer there
-        wait = 60 if os.environ.get("MS_SANITIZED") else 10
-        deadline, st, p = time.time() + wait, 0, {}
+        # the daemon counts an upload once it has read its headers: wait
+        # for its own gauge to hold all four (slow under a sanitizer),
+        # then one probe must be refused
+        deadline, reserved = time.time() + 120, None
         while time.time() < deadline:
-            st, h, p = d.request("POST", "/v1/meshes", probe, headers=OCTET)
-            if st == 503:
+            reserved = msd.metric(d, "millsim_mesh_upload_bytes")
+            if reserved is not None and reserved >= 4 * 2000000:
                 break
             time.sleep(0.05)
+        f.check(reserved == 4 * 2000000,
+                "the gauge holds the four uploads' 4 x 2000000 bytes (%s; "
+                "connections open %s)" %
+                (reserved, msd.metric(d, "millsim_http_connections_open")))
+        st, h, p = d.request("POST", "/v1/meshes", probe, headers=OCTET)
         f.check(st == 503 and p.get("type", "").endswith("uploads-busy") and
                 h.get("retry-after") == "5" and
                 "--max-mesh-bytes" in p.get("detail", ""),
@@ -269,12 +276,16 @@ def small_cap(f, binary):
                 "uploads-busy with Retry-After (%s %s)" % (st, p))
         for s in held:
             s.close()
-        deadline = time.time() + 10
+        # and once the daemon has seen them go, their bytes are given back
+        deadline = time.time() + 120
         while time.time() < deadline:
-            st, _, p = d.request("POST", "/v1/meshes", probe, headers=OCTET)
-            if st in (200, 201):
+            reserved = msd.metric(d, "millsim_mesh_upload_bytes")
+            if reserved == 0:
                 break
             time.sleep(0.05)
+        f.check(reserved == 0, "closed, the four give their bytes back (%s)" %
+                reserved)
+        st, _, p = d.request("POST", "/v1/meshes", probe, headers=OCTET)
         f.check(st in (200, 201), "once they went away, it is stored (%s)" %
                 st)
     finally:

@@ -29,7 +29,6 @@ usage: test_outputs.py MILLSIMD
 import http.client
 import json
 import os
-import re
 import sys
 import time
 
@@ -53,13 +52,6 @@ def post_from(d, source, path, spec):
     finally:
         c.close()
     return r.status, (json.loads(body) if body else None)
-
-
-def metric(d, name, label):
-    st, _, text = d.request("GET", "/metrics")
-    m = re.search(r"^%s\{%s\} (\S+)$" % (re.escape(name), re.escape(label)),
-                  text, re.M)
-    return float(m.group(1)) if m else None
 
 
 def estimate(d, spec):
@@ -169,7 +161,7 @@ def quotas(f, millsimd):
                           msd.emax(seed=5, output=FRAMES))
         f.check(st == 202, "a cancelled job's charge is freed: client "
                 "one's next frames job 202, got %s %s" % (st, m))
-        f.check(metric(d, "millsim_http_rejected_total",
+        f.check(msd.metric(d, "millsim_http_rejected_total",
                        'reason="storage_quota"') == 5,
                 "the 5 refusals counted as reason=storage_quota")
         d.request("DELETE", "/v1/jobs/%d" % blocker["id"])
@@ -232,7 +224,7 @@ def retention(f, millsimd):
                 "%s: 410 outputs-removed naming --retain-outputs, got %s %s"
                 % (path, st, p))
         for kind in ("frames", "collisions"):
-            v = msd.eventually(lambda: metric(d, "millsim_stored_bytes",
+            v = msd.eventually(lambda: msd.metric(d, "millsim_stored_bytes",
                                               'kind="%s"' % kind) == 0, 10)
             f.check(v, "millsim_stored_bytes{kind=\"%s\"} back to 0" % kind)
         d.stop()

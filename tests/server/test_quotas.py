@@ -21,7 +21,6 @@ usage: test_quotas.py MILLSIMD
 """
 import http.client
 import os
-import re
 import subprocess
 import sys
 import tempfile
@@ -47,12 +46,6 @@ def post_from(d, source, data):
         c.close()
     import json
     return r.status, (json.loads(body) if body else None)
-
-
-def metric(text, name, label):
-    m = re.search(r"^%s\{%s\} (\S+)$" % (re.escape(name), re.escape(label)),
-                  text, re.M)
-    return float(m.group(1)) if m else None
 
 
 def run(f, millsimd):
@@ -104,12 +97,12 @@ def run(f, millsimd):
                 "got %s %s" % (st, m))
         st, _, text = d.request("GET", "/metrics")
         stored = len(a) + len(b) + len(c)
-        f.check(metric(text, "millsim_stored_bytes", 'kind="meshes"') ==
+        f.check(msd.sample(text, "millsim_stored_bytes", 'kind="meshes"') ==
                 stored, "millsim_stored_bytes{kind=\"meshes\"} = %d" % stored)
         for kind in ("frames", "collisions"):
-            f.check(metric(text, "millsim_stored_bytes", 'kind="%s"' % kind)
+            f.check(msd.sample(text, "millsim_stored_bytes", 'kind="%s"' % kind)
                     == 0, "millsim_stored_bytes{kind=\"%s\"} = 0" % kind)
-        f.check(metric(text, "millsim_http_rejected_total",
+        f.check(msd.sample(text, "millsim_http_rejected_total",
                        'reason="storage_quota"') == 2,
                 "both refusals counted as reason=storage_quota")
         d.stop()
@@ -131,7 +124,7 @@ def run(f, millsimd):
 
 def stored(d, kind):
     st, _, text = d.request("GET", "/metrics")
-    return metric(text, "millsim_stored_bytes", 'kind="%s"' % kind)
+    return msd.sample(text, "millsim_stored_bytes", 'kind="%s"' % kind)
 
 
 def cancelled_outputs(f, d):

@@ -29,7 +29,6 @@ import json
 import os
 import random
 import signal
-import socket
 import sqlite3
 import sys
 import threading
@@ -41,14 +40,6 @@ import msd  # noqa: E402
 CLIENTS = 4
 NEW_PER_S = 6.0
 RSS_BOUND_MIB = 48
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def rss_kib(pid):
@@ -171,15 +162,8 @@ class Load:
             conn.close()
 
 
-def pct(xs, p):
-    if not xs:
-        return float("nan")
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(p / 100.0 * len(xs)))]
-
-
 def run(f, binary, seconds):
-    port = free_port()
+    port = msd.free_port()
     d = msd.Daemon(binary, ["--workers", "2", "--listen",
                             "127.0.0.1:%d" % port]).start()
     load = Load(port, seconds)
@@ -220,7 +204,7 @@ def run(f, binary, seconds):
           (seconds, CLIENTS, n, n / seconds, dict(sorted(
               load.status.items())), load.errors))
     print("latency p50 %.1f ms, p99 %.1f ms, max %.1f ms" %
-          (pct(load.lat, 50) * 1e3, pct(load.lat, 99) * 1e3,
+          (msd.pct(load.lat, 50) * 1e3, msd.pct(load.lat, 99) * 1e3,
            max(load.lat or [0]) * 1e3))
     if rss0 and rss1:
         print("RSS %d KiB -> %d KiB (%+d KiB; bound %d MiB)" %
