@@ -105,7 +105,9 @@ struct dem {
     struct wslot *ws;
     struct mslot *msl, *msl_tmp; /* mesh chambers: MSLOT per medium */
     int *mstart, *mlist;         /* mesh: each medium's candidate triangles
-                                    (CSR, rebuilt with the list) */
+                                    (CSR, rebuilt with the list); an entry
+                                    -1 - k is plane patch k (its plane:
+                                    dem_mesh.c fold_patches) */
     long mcap;
     double mcut;      /* mesh: the distance of those candidates */
     int *mnear, *mnn; /* mesh: near lists (dem_mesh_near.c), stale if < 0 */
