@@ -75,8 +75,14 @@ void job_run(const struct ms_spec *spec, const struct job_opts *o,
         sinks[k] = outs[k].sink;
     struct ms_setup *su = ms_prepare(spec, &rc, msg, sizeof msg);
     if (su) {
+        int threads = o->threads;
+        if (threads == MS_THREADS_AUTO) {
+            threads = ms_threads_auto(ms_setup_spec(su)->media_count);
+            if (o->max_threads > 0 && threads > o->max_threads)
+                threads = o->max_threads;
+        }
         const struct ms_run_opts ro = {
-            .threads = o->threads,
+            .threads = threads,
             .progress = o->progress,
             .progress_ctx = o->progress_ctx,
             .progress_interval_s = o->progress_interval_s,

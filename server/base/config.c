@@ -31,7 +31,9 @@ static const char config_usage_text[] =
     "  --port-file FILE         write the bound port there once listening\n"
     "  --db PATH                SQLite database, default ./millsim.db\n"
     "  --workers N              DEM worker threads, default: cores\n"
-    "  --sim-threads N          force-loop threads per job, default 1\n"
+    "  --sim-threads N          force-loop threads per job, default: by\n"
+    "                           the charge (1 below 2000 media), at most\n"
+    "                           cores / workers\n"
     "  --http-threads N         HTTP thread pool, default: 2 x cores\n"
     "  --max-queue N            queued jobs before 429, default 10000\n"
     "  --max-body BYTES         request body cap, default 1048576\n"
@@ -126,10 +128,16 @@ static const char config_usage_text[] =
     "                           exit\n"
     "  --help, --version\n";
 
-static int config_cores(void)
+int config_cores(void)
 {
     long n = sysconf(_SC_NPROCESSORS_ONLN);
     return n > 0 && n < 1024 ? (int)n : 1;
+}
+
+int config_threads_cap(const struct config *cfg)
+{
+    int cap = cfg->workers > 0 ? config_cores() / cfg->workers : 1;
+    return cap > 1 ? cap : 1;
 }
 
 void config_defaults(struct config *cfg)
@@ -141,7 +149,7 @@ void config_defaults(struct config *cfg)
     cfg->log_format = LOG_FORMAT_TEXT;
     cfg->log_level = LOG_INFO;
     cfg->workers = config_cores();
-    cfg->sim_threads = 1;
+    cfg->sim_threads = 0; /* by the charge (config_threads_cap) */
     /* Twice the cores: on a loaded machine a descheduled thread stalls
      * fewer connections (measured: p99 at 64 connections halves). */
     cfg->http_threads = config_cores() * 2 > 16 ? 16 : config_cores() * 2;

@@ -37,7 +37,7 @@ struct config {
     enum log_format log_format;
     enum log_level log_level;
     int workers;              /* DEM worker threads */
-    int sim_threads;          /* OpenMP threads per job */
+    int sim_threads;          /* force-loop threads per job; 0: by charge */
     int http_threads;         /* MHD thread pool size (2 x cores) */
     long long max_queue;      /* queued jobs before 429 */
     long long max_body;       /* request body cap, bytes */
@@ -80,6 +80,14 @@ struct config {
 };
 
 /* Fill *cfg with the defaults (listen 127.0.0.1:8080, ./millsim.db, ...). */
+/* The cores online (1 when unknown). */
+int config_cores(void);
+
+/* The most force-loop threads the automatic choice (sim_threads 0) gives
+ * one job: the cores each of the --workers has, at least 1. The executor
+ * takes the smaller of it and the charge rule, ms_threads_auto(). */
+int config_threads_cap(const struct config *cfg);
+
 void config_defaults(struct config *cfg);
 
 /*

@@ -341,7 +341,10 @@ static void local_run_job(struct worker_slot *s, struct store_job *job)
     json_error_t jerr;
     double t0 = ms_mono_s();
     const struct job_opts opts = {
-        .threads = cfg->sim_threads,
+        /* --sim-threads, else the charge rule of `millsim run` capped at
+         * the cores of one worker (busy workers never oversubscribe) */
+        .threads = cfg->sim_threads > 0 ? cfg->sim_threads : MS_THREADS_AUTO,
+        .max_threads = config_threads_cap(cfg),
         .progress = local_progress,
         .progress_ctx = s,
         .progress_interval_s = LOCAL_PROGRESS_CB_S,

@@ -330,7 +330,9 @@ static int slurm_sbatch(struct slurm_x *x, int64_t batch, char *id, size_t n)
     }
     slurm_batch_name(x, batch, tmp, sizeof tmp);
     snprintf(name, sizeof name, "--job-name=%s", tmp);
-    snprintf(threads, sizeof threads, "%d", x->cfg->sim_threads);
+    /* not given: one CPU a task (Slurm packs the tasks on the cores) */
+    snprintf(threads, sizeof threads, "%d",
+             x->cfg->sim_threads > 0 ? x->cfg->sim_threads : 1);
     args[k++] = "--parsable";
     args[k++] = name;
     snprintf(arr, sizeof arr, "--array=%s", s.list);
@@ -342,7 +344,7 @@ static int slurm_sbatch(struct slurm_x *x, int64_t batch, char *id, size_t n)
     snprintf(output, sizeof output, "--output=%s/t%%a.log", bdir);
     args[k++] = output;
     args[k++] = "--open-mode=append";
-    snprintf(cpus, sizeof cpus, "--cpus-per-task=%d", x->cfg->sim_threads);
+    snprintf(cpus, sizeof cpus, "--cpus-per-task=%s", threads);
     args[k++] = cpus;
     if (x->cfg->slurm_partition[0] != '\0') {
         snprintf(part, sizeof part, "--partition=%s", x->cfg->slurm_partition);

@@ -47,6 +47,7 @@ struct job_output {
 
 struct job_opts {
     int threads;             /* threads of the force loop (dem_team) */
+    int max_threads;         /* with MS_THREADS_AUTO: at most this (0: any) */
     ms_progress_fn progress; /* may be NULL */
     void *progress_ctx;
     double progress_interval_s;
