@@ -59,4 +59,12 @@ int bench_case_obj(const struct bench_case *c, int quick, const char *path,
 int bench_baseline(const char *other, int rounds, int quick, int cores,
                    const char *simd, const char *only, int want_json);
 
+/*
+ * --jobs (cli/bench_jobs.c): a 12-point sweep through a millsimd started
+ * for it (daemon: its path, or NULL to look beside this binary) with
+ * `cores` workers; prints jobs per minute and the daemon's CPU seconds
+ * (JSON with want_json). Returns the exit status.
+ */
+int bench_jobs(const char *daemon, int quick, int cores, int want_json);
+
 #endif /* MILLSIM_CLI_BENCH_H */

@@ -34,6 +34,9 @@
  *                         the table ends with the time of the all-cores
  *                         row relative to the one-thread row (goal <= 1.10,
  *                         issue 23: threads never slow a job down).
+ *   --jobs                not a case: jobs per minute of a 12-point sweep
+ *                         through a millsimd the bench starts (one worker
+ *                         per core; cli/bench_jobs.c).
  *   cyl-3000 also runs on all cores: with cyl-10000, where a second thread
  *   starts to pay (MS_THREADS_MIN_MEDIA, docs/validation.md#threads).
  * Every case runs the same windows: settle 0.05 s, warm-up 0.05 s, measure
@@ -77,31 +80,37 @@ struct bench_row {
 
 static void bench_usage(FILE *f)
 {
-    fprintf(f,
-            "usage: millsim bench [--quick] [--threads N] [--json] "
-            "[--simd scalar|avx2]\n"
-            "                     [--case NAME]"
-            "\n"
-            "                     [--baseline OTHER_MILLSIM [--rounds N]]\n\n"
-            "Particle-steps per second of the DEM core: Emax 5 mm and 10 mm "
-            "charges at 0.3\nfilling on 1 thread and all cores (also beside "
-            "a busy loop: busy-5mm,\nbusy-10mm), and 300 to "
-            "10,000 media of 5 mm in cylinders\nat the same filling (cost "
-            "per particle-step should be flat).\n\n"
-            "  --quick       shorter windows, largest charge 3,000 media\n"
-            "  --threads N   thread count of the all-cores rows (default: "
-            "online cores)\n"
-            "  --json        machine-readable output on stdout\n"
-            "  --simd PATH   only this path of the pair law (default: "
-            "one-thread rows\n"
-            "                on both, scalar and avx2 where the CPU has "
-            "it)\n"
-            "  --baseline B  run every case as `run` children of this "
-            "binary and of\n"
-            "                the millsim binary B, interleaved, and print "
-            "the ratios\n"
-            "  --rounds N    --baseline: runs of each side per case "
-            "(default 3)\n");
+    fprintf(f, "usage: millsim bench [--quick] [--threads N] [--json] "
+               "[--simd scalar|avx2]\n"
+               "                     [--case NAME]"
+               "\n"
+               "                     [--baseline OTHER_MILLSIM [--rounds N]]\n"
+               "                     [--jobs [--millsimd PATH]]\n\n"
+               "Particle-steps per second of the DEM core: Emax 5 mm and 10 mm "
+               "charges at 0.3\nfilling on 1 thread and all cores (also beside "
+               "a busy loop: busy-5mm,\nbusy-10mm), and 300 to "
+               "10,000 media of 5 mm in cylinders\nat the same filling (cost "
+               "per particle-step should be flat).\n\n"
+               "  --quick       shorter windows, largest charge 3,000 media\n"
+               "  --threads N   thread count of the all-cores rows (default: "
+               "online cores)\n"
+               "  --json        machine-readable output on stdout\n"
+               "  --simd PATH   only this path of the pair law (default: "
+               "one-thread rows\n"
+               "                on both, scalar and avx2 where the CPU has "
+               "it)\n"
+               "  --baseline B  run every case as `run` children of this "
+               "binary and of\n"
+               "                the millsim binary B, interleaved, and print "
+               "the ratios\n"
+               "  --rounds N    --baseline: runs of each side per case "
+               "(default 3)\n"
+               "  --jobs        jobs per minute of a 12-point sweep through a "
+               "millsimd\n"
+               "                started on 127.0.0.1 port 0 (one worker per "
+               "core: --threads)\n"
+               "  --millsimd P  --jobs: the daemon (default: MILLSIMD, else "
+               "beside millsim)\n");
 }
 
 /* The resolved analytic chamber of *spec as a mesh of `segments` pieces
@@ -388,6 +397,8 @@ int cli_cmd_bench(int argc, char **argv)
     struct bench_row rows[2 * BENCH_MAX_CASES];
     int quick = 0, want_json = 0, rounds = 3, simd = MS_SIMD_AUTO;
     const char *baseline = NULL, *simd_name = NULL, *only = NULL;
+    const char *daemon = NULL;
+    int jobs = 0;
     int cores = cli_nprocs();
     size_t n = 0;
 
@@ -404,6 +415,17 @@ int cli_cmd_bench(int argc, char **argv)
                 quick = 1;
             else
                 want_json = 1;
+        } else if (strcmp(a.arg, "--jobs") == 0) {
+            if (a.inline_value != NULL)
+                return cli_args_no_value(&a);
+            jobs = 1;
+        } else if (strcmp(a.arg, "--millsimd") == 0) {
+            if ((daemon = cli_args_value(&a)) == NULL)
+                return CLI_EXIT_USAGE;
+            if (daemon[0] == '\0' || access(daemon, X_OK) != 0)
+                return cli_usage("--millsimd: expected an executable millsimd, "
+                                 "got '%s'",
+                                 daemon);
         } else if (strcmp(a.arg, "--threads") == 0) {
             const char *v = cli_args_value(&a);
             long long t;
@@ -460,6 +482,8 @@ int cli_cmd_bench(int argc, char **argv)
         }
     }
 
+    if (jobs)
+        return bench_jobs(daemon, quick, cores, want_json);
     if (baseline != NULL)
         return bench_baseline(baseline, rounds, quick, cores, simd_name, only,
                               want_json);
