@@ -39,11 +39,16 @@ struct slurm_mem {
     int cancel_sent; /* scancel was answered */
 };
 
+struct slurm_report;
+
 /* The running jobs of one cycle, read from the database, by job id. */
 struct slurm_set {
     struct store_slurm_job *j;
     int *settled;          /* 1 once this cycle ended it (or requeued it) */
     struct slurm_mem *mem; /* carried over from the last cycle by id */
+    /* slurm_settle.c, during slurm_follow: what each job settled in the
+     * open store batch reports once it committed (n entries) */
+    struct slurm_report *report;
     size_t n, cap;
 };
 

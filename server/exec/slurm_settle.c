@@ -29,8 +29,19 @@
  * judged at once (this assumes MinJobAge >= the grace, as Slurm's default
  * of 300 s is). A store write that fails
  * leaves the job and its spool files as they are, to be retried.
+ *
+ * The jobs that ended in one cycle are settled in one store batch
+ * (store_batch_begin: a savepoint per job, one commit, one fsync, for up
+ * to SLURM_SETTLE_PER_COMMIT jobs), after every Slurm command of the
+ * cycle has run, so no command runs while the write lock is held. Spool
+ * files are removed only once the commit that settled their job
+ * succeeded, and so are the log line and the metrics of a settled job
+ * (nothing is reported done before it is); when the commit fails, the
+ * jobs of that batch stay running in the store, their reports are
+ * dropped, and they are settled again in the next cycle.
  */
 #include <inttypes.h>
+#include <stdarg.h>
 #include <jansson.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -46,7 +57,8 @@
 #include "slurm_int.h"
 #include "util.h"
 
-#define SLURM_NAMES_PER_CALL 100
+#define SLURM_NAMES_PER_CALL    100
+#define SLURM_SETTLE_PER_COMMIT 256
 
 /* The rows Slurm printed in this cycle. */
 struct slurm_rows {
@@ -208,17 +220,62 @@ static void slurm_sacct(struct slurm_x *x, const size_t *absent, size_t n,
 
 /* ------------------------------------------------------- settling */
 
-static void slurm_settled(struct slurm_x *x, size_t i)
-{
-    const struct store_slurm_job *j = &x->set.j[i];
-
-    x->set.settled[i] = 1;
-    slurm_spool_remove_task(&x->spool, j->batch, j->task);
-}
-
 static double slurm_age_s(const struct store_slurm_job *j)
 {
     return (double)(util_now_ms() - j->batch_created_at) / 1000.0;
+}
+
+/* What a settled job reports once its batch committed. */
+struct slurm_report {
+    enum log_level level;
+    const char *event;  /* log_job's event; NULL: nothing to report */
+    const char *metric; /* metrics_job_finished's state, or NULL */
+    double age_s;
+    uint64_t psteps;
+    int imported, requeued; /* the executor's own counters */
+    char *msg;              /* malloc'd; NULL when out of memory */
+};
+
+/* Set job i is settled in the open store batch (2 until it commits);
+ * rep: what it reports after the commit, or NULL (nothing: its state had
+ * already been changed by someone else). */
+static void slurm_settled(struct slurm_x *x, size_t i,
+                          const struct slurm_report *rep)
+{
+    x->set.settled[i] = 2;
+    if (rep != NULL && x->set.report != NULL) {
+        free(x->set.report[i].msg);
+        x->set.report[i] = *rep;
+    } else if (rep != NULL) {
+        free(rep->msg);
+    }
+}
+
+/* A report of set job i (the message formatted now). */
+static struct slurm_report slurm_report(enum log_level level, const char *event,
+                                        const char *metric,
+                                        const struct store_slurm_job *j,
+                                        uint64_t psteps, const char *fmt, ...)
+    __attribute__((format(printf, 6, 7)));
+
+static struct slurm_report slurm_report(enum log_level level, const char *event,
+                                        const char *metric,
+                                        const struct store_slurm_job *j,
+                                        uint64_t psteps, const char *fmt, ...)
+{
+    struct slurm_report r = {.level = level,
+                             .event = event,
+                             .metric = metric,
+                             .age_s = slurm_age_s(j),
+                             .psteps = psteps};
+    char buf[1024];
+    va_list ap;
+
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    r.msg = strdup(buf);
+    return r;
 }
 
 /* An attempt that ended without a result: requeue, or fail at the last. */
@@ -235,24 +292,24 @@ static void slurm_lost(struct slurm_x *x, size_t i, const char *why)
                  j->attempts == 1 ? "" : "s", why, tail[0] ? "; log: " : "",
                  tail);
         e = store_job_fail(x->conn, j->id, reason);
-        if (e == STORE_OK)
-            metrics_job_finished("failed", slurm_age_s(j), 0);
     } else {
         snprintf(reason, sizeof reason, "attempt %d of %d: %s%s%s; requeued",
                  j->attempts, j->max_attempts, why, tail[0] ? "; log: " : "",
                  tail);
         e = store_slurm_requeue(x->conn, j->id, reason);
-        if (e == STORE_OK)
-            atomic_fetch_add(&x->m_requeued, 1);
     }
     if (e != STORE_OK && e != STORE_ECONFLICT) {
         slurm_store_failed(x, j->id, "a lost attempt", e);
         return;
     }
-    log_job(LOG_WARN,
-            j->attempts >= j->max_attempts ? "job_failed" : "job_requeued",
-            j->id, "%s", reason);
-    slurm_settled(x, i);
+    {
+        int last = j->attempts >= j->max_attempts;
+        struct slurm_report rep = slurm_report(
+            LOG_WARN, last ? "job_failed" : "job_requeued",
+            e == STORE_OK && last ? "failed" : NULL, j, 0, "%s", reason);
+        rep.requeued = e == STORE_OK && !last;
+        slurm_settled(x, i, &rep);
+    }
 }
 
 /* Import the result file's text of set job i. */
@@ -272,23 +329,23 @@ static void slurm_import(struct slurm_x *x, size_t i, char *text)
         slurm_lost(x, i, why);
         return;
     }
+    struct slurm_report rep = {0};
     if (rc == 1) {
         snprintf(why, sizeof why, "on Slurm (job %s): %s", j->slurm_job_id,
                  doc.error);
         e = store_job_fail(x->conn, j->id, why);
-        if (e == STORE_OK) {
-            metrics_job_finished("failed", slurm_age_s(j), 0);
-            log_job(LOG_WARN, "job_failed", j->id, "%s", why);
-        }
+        if (e == STORE_OK)
+            rep =
+                slurm_report(LOG_WARN, "job_failed", "failed", j, 0, "%s", why);
     } else {
         e = store_job_finish(x->conn, j->id, text, spectrum, psteps);
         if (e == STORE_OK) {
-            atomic_fetch_add(&x->m_imported, 1);
-            metrics_job_finished("done", slurm_age_s(j), (uint64_t)psteps);
-            log_job(LOG_INFO, "job_done", j->id,
-                    "Slurm job %s, %.3f s since its claim, %lld "
-                    "particle-steps",
-                    j->slurm_job_id, slurm_age_s(j), (long long)psteps);
+            rep = slurm_report(
+                LOG_INFO, "job_done", "done", j, (uint64_t)psteps,
+                "Slurm job %s, %.3f s since its claim, %lld "
+                "particle-steps",
+                j->slurm_job_id, slurm_age_s(j), (long long)psteps);
+            rep.imported = 1;
         }
     }
     free(spectrum);
@@ -296,7 +353,7 @@ static void slurm_import(struct slurm_x *x, size_t i, char *text)
         slurm_store_failed(x, j->id, rc == 1 ? "the failure" : "the result", e);
         return;
     }
-    slurm_settled(x, i);
+    slurm_settled(x, i, e == STORE_OK ? &rep : NULL);
 }
 
 /* Set job i is no longer live in Slurm (row: what Slurm says, NULL when
@@ -355,11 +412,13 @@ static void slurm_ended(struct slurm_x *x, size_t i,
             return;
         }
         if (e == STORE_OK) {
-            metrics_job_finished("cancelled", slurm_age_s(j), 0);
-            log_job(LOG_INFO, "job_cancelled", j->id, "by request (Slurm %s)",
-                    j->slurm_job_id);
+            struct slurm_report rep =
+                slurm_report(LOG_INFO, "job_cancelled", "cancelled", j, 0,
+                             "by request (Slurm %s)", j->slurm_job_id);
+            slurm_settled(x, i, &rep);
+        } else {
+            slurm_settled(x, i, NULL);
         }
-        slurm_settled(x, i);
         return;
     }
     if (ph == SLURM_CANCELED) {
@@ -373,10 +432,12 @@ static void slurm_ended(struct slurm_x *x, size_t i,
             return;
         }
         if (e == STORE_OK) {
-            metrics_job_finished("failed", slurm_age_s(j), 0);
-            log_job(LOG_WARN, "job_failed", j->id, "%s", why);
+            struct slurm_report rep =
+                slurm_report(LOG_WARN, "job_failed", "failed", j, 0, "%s", why);
+            slurm_settled(x, i, &rep);
+        } else {
+            slurm_settled(x, i, NULL);
         }
-        slurm_settled(x, i);
         return;
     }
     if (row != NULL)
@@ -432,13 +493,78 @@ static void slurm_drop_batches(struct slurm_x *x)
     free(open_);
 }
 
+/* Commit the store batch of the jobs settled since it began: remove
+ * their spool files once it committed, else leave them running. */
+static void slurm_commit(struct slurm_x *x)
+{
+    enum store_err e = store_batch_end(x->conn);
+    size_t n = 0;
+
+    for (size_t i = 0; i < x->set.n; i++) {
+        const struct store_slurm_job *j = &x->set.j[i];
+        struct slurm_report *r = x->set.report ? &x->set.report[i] : NULL;
+        if (x->set.settled[i] != 2)
+            continue;
+        n++;
+        x->set.settled[i] = e == STORE_OK ? 1 : 0;
+        if (e == STORE_OK)
+            slurm_spool_remove_task(&x->spool, j->batch, j->task);
+        if (e == STORE_OK && r != NULL && r->event != NULL) {
+            if (r->metric != NULL)
+                metrics_job_finished(r->metric, r->age_s, r->psteps);
+            if (r->imported)
+                atomic_fetch_add(&x->m_imported, 1);
+            if (r->requeued)
+                atomic_fetch_add(&x->m_requeued, 1);
+            log_job(r->level, r->event, j->id, "%s", r->msg ? r->msg : "");
+        }
+        if (r != NULL) {
+            free(r->msg);
+            memset(r, 0, sizeof *r);
+        }
+    }
+    if (e != STORE_OK && n > 0)
+        slurm_store_failed(x, 0, "the settled jobs of a poll cycle", e);
+}
+
+/* A job of the set that ended, to settle once Slurm was asked. */
+struct slurm_end {
+    size_t i;
+    int held;
+};
+
+/* Settle the ended jobs, SLURM_SETTLE_PER_COMMIT a store batch. */
+static void slurm_settle_all(struct slurm_x *x, const struct slurm_rows *rows,
+                             size_t sorted, const struct slurm_end *end,
+                             size_t ne)
+{
+    for (size_t k = 0; k < ne; k += SLURM_SETTLE_PER_COMMIT) {
+        enum store_err e = store_batch_begin(x->conn);
+        if (e != STORE_OK) {
+            slurm_store_failed(x, 0, "opening a poll cycle's batch", e);
+            return;
+        }
+        for (size_t m = k; m < ne && m < k + SLURM_SETTLE_PER_COMMIT; m++) {
+            const struct store_slurm_job *j = &x->set.j[end[m].i];
+            slurm_ended(x, end[m].i,
+                        slurm_rows_find(rows, sorted, j->slurm_job_id),
+                        end[m].held);
+        }
+        slurm_commit(x);
+    }
+}
+
 int slurm_follow(struct slurm_x *x)
 {
     struct slurm_rows rows = {0};
     size_t *absent = calloc(x->set.n + 1, sizeof *absent), na = 0, sorted;
+    struct slurm_end *end = calloc(x->set.n + 1, sizeof *end);
+    size_t ne = 0;
     int rc = -1;
 
-    if (absent == NULL || slurm_squeue(x, &rows) != 0)
+    x->set.report = calloc(x->set.n + 1, sizeof *x->set.report);
+    if (absent == NULL || end == NULL || x->set.report == NULL ||
+        slurm_squeue(x, &rows) != 0)
         goto out;
     slurm_health_ok(x);
     sorted = rows.n;
@@ -451,7 +577,7 @@ int slurm_follow(struct slurm_x *x)
         if (row == NULL)
             absent[na++] = i;
         else if (slurm_phase_of(row->state) != SLURM_LIVE)
-            slurm_ended(x, i, row, 1);
+            end[ne++] = (struct slurm_end){i, 1};
         else if (slurm_live(x, i) != 0)
             goto out;
     }
@@ -464,12 +590,18 @@ int slurm_follow(struct slurm_x *x)
             if (slurm_live(x, absent[k]) != 0)
                 goto out;
         } else {
-            slurm_ended(x, absent[k], row, 0);
+            end[ne++] = (struct slurm_end){absent[k], 0};
         }
     }
+    slurm_settle_all(x, &rows, sorted, end, ne);
     rc = 0;
 out:
     slurm_drop_batches(x);
+    for (size_t i = 0; x->set.report != NULL && i < x->set.n; i++)
+        free(x->set.report[i].msg);
+    free(x->set.report);
+    x->set.report = NULL;
+    free(end);
     free(absent);
     free(rows.r);
     return rc;

@@ -14,7 +14,10 @@
  *  - One state change, one transaction: every function that writes opens
  *    its own BEGIN IMMEDIATE transaction and ends it before it returns;
  *    the reads that decide the write are made (or repeated) inside it. No
- *    caller holds a transaction open. What must change together with a
+ *    caller holds a transaction open, with one exception: a batch
+ *    (store_batch_begin/end) on a dedicated connection, inside which each
+ *    state change is a SAVEPOINT of its own and one COMMIT makes them all
+ *    durable at once. What must change together with a
  *    job's state (a diagnosis settled by its last job) runs inside that
  *    job's transaction through the job-final hooks (store_on_final), and a
  *    module's own read-then-write runs in store_transact(); the *_tx
@@ -266,19 +269,46 @@ enum store_err store_exec(struct store_conn *c, const char *sql)
     return STORE_OK;
 }
 
+/* Inside a batch: the savepoint of one state change, or STORE_EIO once
+ * SQLite rolled the batch back (an error that ends the transaction). */
+static enum store_err store_savepoint(struct store_conn *c)
+{
+    if (c->batch == 1 && sqlite3_get_autocommit(c->db))
+        c->batch = 2;
+    if (c->batch == 2)
+        return STORE_EIO;
+    return store_exec(c, "SAVEPOINT store_change");
+}
+
 enum store_err store_begin(struct store_conn *c)
 {
+    if (c->batch)
+        return store_savepoint(c);
     return store_exec(c, "BEGIN IMMEDIATE");
 }
 
 enum store_err store_begin_read(struct store_conn *c)
 {
+    if (c->batch)
+        return store_savepoint(c);
     return store_exec(c, "BEGIN");
 }
 
 enum store_err store_commit(struct store_conn *c)
 {
-    enum store_err err = store_exec(c, "COMMIT");
+    enum store_err err;
+
+    if (c->batch) {
+        if (sqlite3_get_autocommit(c->db)) {
+            c->batch = 2;
+            return STORE_EIO;
+        }
+        err = store_exec(c, "RELEASE store_change");
+        if (err != STORE_OK)
+            store_rollback(c);
+        return err;
+    }
+    err = store_exec(c, "COMMIT");
     if (err != STORE_OK)
         store_rollback(c);
     else
@@ -288,8 +318,45 @@ enum store_err store_commit(struct store_conn *c)
 
 void store_rollback(struct store_conn *c)
 {
-    if (!sqlite3_get_autocommit(c->db))
-        sqlite3_exec(c->db, "ROLLBACK", NULL, NULL, NULL);
+    if (sqlite3_get_autocommit(c->db)) {
+        if (c->batch)
+            c->batch = 2;
+        return;
+    }
+    if (c->batch) {
+        if (sqlite3_exec(c->db,
+                         "ROLLBACK TO store_change; RELEASE store_change", NULL,
+                         NULL, NULL) != SQLITE_OK)
+            c->batch = 2;
+        return;
+    }
+    sqlite3_exec(c->db, "ROLLBACK", NULL, NULL, NULL);
+}
+
+enum store_err store_batch_begin(struct store_conn *c)
+{
+    enum store_err err;
+
+    if (c->batch || !sqlite3_get_autocommit(c->db)) {
+        log_msg(LOG_ERROR, "store_misuse", "a batch inside a transaction");
+        return STORE_EIO;
+    }
+    if ((err = store_exec(c, "BEGIN IMMEDIATE")) == STORE_OK)
+        c->batch = 1;
+    return err;
+}
+
+enum store_err store_batch_end(struct store_conn *c)
+{
+    int lost = c->batch != 1 || sqlite3_get_autocommit(c->db);
+
+    c->batch = 0;
+    if (lost) {
+        if (!sqlite3_get_autocommit(c->db))
+            sqlite3_exec(c->db, "ROLLBACK", NULL, NULL, NULL);
+        return STORE_EIO;
+    }
+    return store_commit(c);
 }
 
 enum store_err store_in_tx(struct store_conn *c, const char *what)

@@ -124,6 +124,20 @@ typedef enum store_err (*store_tx_fn)(void *ctx, struct store_conn *c);
 STORE_MUST_CHECK enum store_err store_transact(struct store_conn *c,
                                                store_tx_fn fn, void *ctx);
 
+/* One durable commit for many state changes (the Slurm executor's
+ * settling of a poll cycle): between store_batch_begin and
+ * store_batch_end every write function called on c still runs its own
+ * transaction, but as a SAVEPOINT inside one BEGIN IMMEDIATE that only
+ * store_batch_end commits (one fsync instead of one per change). A write
+ * that fails rolls back only its own change; once SQLite has rolled the
+ * whole batch back (a full disk), every later write on c fails with
+ * STORE_EIO until store_batch_end, which then returns that error too.
+ * The caller must hold no other transaction, keep the batch short (other
+ * connections wait for its write lock) and treat every change of a batch
+ * whose end failed as not made. Not for pooled connections. */
+STORE_MUST_CHECK enum store_err store_batch_begin(struct store_conn *c);
+STORE_MUST_CHECK enum store_err store_batch_end(struct store_conn *c);
+
 /* Borrow a pooled connection; blocks while all are in use. A thread
  * holds at most one at a time (a second borrow is logged as
  * store_nested_acquire: it can deadlock the pool). */

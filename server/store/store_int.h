@@ -149,6 +149,9 @@ struct store_conn {
     struct store *st;
     sqlite3 *db;
     sqlite3_stmt *stmts[Q_COUNT];
+    /* store_batch_begin: 1 while a batch is open (store_begin then opens
+     * a SAVEPOINT), 2 once SQLite rolled it back (writes refused). */
+    int batch;
 };
 
 struct store {
@@ -194,7 +197,8 @@ enum store_err store_step_done(struct store_conn *c, sqlite3_stmt *s,
 /* One SQL text without parameters (BEGIN, COMMIT, PRAGMA, migrations). */
 enum store_err store_exec(struct store_conn *c, const char *sql);
 
-/* BEGIN IMMEDIATE / COMMIT (rolls back when it fails) / ROLLBACK. */
+/* BEGIN IMMEDIATE / COMMIT (rolls back when it fails) / ROLLBACK; inside
+ * a batch (store_batch_begin) SAVEPOINT / RELEASE / ROLLBACK TO. */
 enum store_err store_begin(struct store_conn *c);
 enum store_err store_commit(struct store_conn *c);
 void store_rollback(struct store_conn *c);
