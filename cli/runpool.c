@@ -1,9 +1,13 @@
 /*
  * runpool.c — parallel DEM runs through the cache (see runpool.h).
  *
- * A fixed set of worker threads takes the next index under one mutex;
- * every result goes to its own slot, so the output never depends on the
- * schedule. The cache is consulted by the worker before it runs.
+ * A fixed set of worker threads takes the next run under one mutex, the
+ * costliest first (ms_spec_particle_steps, ties by index: the longest-
+ * processing-time-first rule, so the last runs to start are the short
+ * ones and no worker idles through a long tail; a diagnosis' plan lists
+ * its runs by condition, whose costs differ up to tenfold); every result
+ * goes to its own slot, so the output never depends on the schedule. The
+ * cache is consulted by the worker before it runs.
  */
 #include "runpool.h"
 
@@ -28,6 +32,7 @@ static void on_sigint(int sig)
 
 struct pool {
     const struct ms_spec *const *specs;
+    size_t *order; /* the indices, costliest first */
     size_t n, next, done, cached, ran;
     struct ms_result *out;
     const struct runpool_opts *o;
@@ -64,7 +69,7 @@ static void *worker(void *arg)
             pthread_mutex_unlock(&p->mu);
             return NULL;
         }
-        i = p->next++;
+        i = p->order[p->next++];
         pthread_mutex_unlock(&p->mu);
 
         struct ms_result r;
@@ -99,6 +104,42 @@ static void *worker(void *arg)
     }
 }
 
+/* The run order: costliest first, ties (and unknown costs) by index. */
+struct pool_cost {
+    double cost;
+    size_t i;
+};
+
+static int pool_cost_cmp(const void *a, const void *b)
+{
+    const struct pool_cost *x = a, *y = b;
+
+    if (x->cost != y->cost)
+        return x->cost > y->cost ? -1 : 1;
+    return x->i < y->i ? -1 : x->i > y->i;
+}
+
+static size_t *pool_order(const struct ms_spec *const *specs, size_t n)
+{
+    struct pool_cost *c = calloc(n + 1, sizeof *c);
+    size_t *order = calloc(n + 1, sizeof *order);
+
+    if (c == NULL || order == NULL) {
+        free(c);
+        free(order);
+        return NULL;
+    }
+    for (size_t i = 0; i < n; i++) {
+        double k = ms_spec_particle_steps(specs[i]);
+        c[i] = (struct pool_cost){k >= 0.0 ? k : 0.0, i};
+    }
+    qsort(c, n, sizeof *c, pool_cost_cmp);
+    for (size_t i = 0; i < n; i++)
+        order[i] = c[i].i;
+    free(c);
+    return order;
+}
+
 int runpool_run(const struct ms_spec *const *specs, size_t n,
                 struct ms_result *out, const struct runpool_opts *o,
                 struct runpool_stats *stats)
@@ -111,8 +152,10 @@ int runpool_run(const struct ms_spec *const *specs, size_t n,
     double t0 = ms_mono_s();
     int started = 0;
 
-    if (th == NULL)
+    if (th == NULL || (p.order = pool_order(specs, n)) == NULL) {
+        free(th);
         return cli_fail("out of memory");
+    }
     pthread_mutex_init(&p.mu, NULL);
     atomic_init(&p.stop, 0);
     interrupted = 0;
@@ -132,6 +175,7 @@ int runpool_run(const struct ms_spec *const *specs, size_t n,
     sigaction(SIGINT, &old, NULL);
     pthread_mutex_destroy(&p.mu);
     free(th);
+    free(p.order);
     if (p.tty && n > 0)
         fputc('\n', stderr);
     if (stats)

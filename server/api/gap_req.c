@@ -201,20 +201,63 @@ static const char *gap_run_kind_name(enum gap_run_kind k)
                                       : "base";
 }
 
-/* Queue every run of the plan (as a module's runs) and store the
- * diagnosis with its links, settled at once when its runs are all final
- * already. Its id into *out_id; -1 after replying. */
+/* A run of the plan and its cost, for the queueing order. */
+struct gap_req_cost {
+    double cost;
+    size_t i;
+};
+
+static int gap_req_cost_cmp(const void *a, const void *b)
+{
+    const struct gap_req_cost *x = a, *y = b;
+
+    if (x->cost != y->cost)
+        return x->cost > y->cost ? -1 : 1;
+    return x->i < y->i ? -1 : x->i > y->i;
+}
+
+/* The plan's run indices, costliest first (ms_spec_particle_steps; ties
+ * by index): the workers claim the lowest job id first, so queueing in
+ * this order runs the longest jobs first and no worker idles through a
+ * long tail (the longest-processing-time-first rule, as cli/runpool.c).
+ * NULL when out of memory. */
+static size_t *gap_req_order(const struct gap_plan *plan)
+{
+    struct gap_req_cost *c = calloc(plan->n_runs + 1, sizeof *c);
+    size_t *order = calloc(plan->n_runs + 1, sizeof *order);
+
+    if (c == NULL || order == NULL) {
+        free(c);
+        free(order);
+        return NULL;
+    }
+    for (size_t i = 0; i < plan->n_runs; i++) {
+        double k = ms_spec_particle_steps(&plan->runs[i].spec);
+        c[i] = (struct gap_req_cost){k >= 0.0 ? k : 0.0, i};
+    }
+    qsort(c, plan->n_runs, sizeof *c, gap_req_cost_cmp);
+    for (size_t i = 0; i < plan->n_runs; i++)
+        order[i] = c[i].i;
+    free(c);
+    return order;
+}
+
+/* Queue every run of the plan (as a module's runs; the costliest first)
+ * and store the diagnosis with its links, settled at once when its runs
+ * are all final already. Its id into *out_id; -1 after replying. */
 static int gap_req_queue(struct http_req *req, struct store_conn *c,
                          int64_t exp_id, const char *options,
                          const struct gap_plan *plan, int64_t *out_id)
 {
     struct store_gap_link *links = calloc(plan->n_runs, sizeof *links);
-    enum store_err e = links ? STORE_OK : STORE_ENOMEM;
+    size_t *order = gap_req_order(plan);
+    enum store_err e = links && order ? STORE_OK : STORE_ENOMEM;
     struct store_charge charge = cost_charge(req);
     struct jobs_ask ask = {.client = 0, .charge = &charge};
     int rc = -1;
 
-    for (size_t i = 0; e == STORE_OK && i < plan->n_runs; i++) {
+    for (size_t k = 0; e == STORE_OK && k < plan->n_runs; k++) {
+        size_t i = order[k];
         struct jobs_submit_out so;
         e = jobs_submit(http_req_app(req), c, &plan->runs[i].spec, &ask, &so);
         if (e != STORE_OK) {
@@ -241,6 +284,7 @@ static int gap_req_queue(struct http_req *req, struct store_conn *c,
     rc = 0;
 out:
     free(links);
+    free(order);
     return rc;
 }
 
