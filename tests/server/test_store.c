@@ -1,6 +1,10 @@
 /*
  * test_store.c — unit test of server/store/store.c: migrations, submit/dedup,
- * idempotency, claim order, finish, cancel, crash recovery, sweeps.
+ * idempotency, claim order, finish, cancel, crash recovery, sweeps, and
+ * a batch (store_batch_begin/end: the Slurm executor's one commit per
+ * poll cycle): its changes are invisible to another connection until its
+ * end, one change that fails is undone alone, a batch inside a batch is
+ * refused.
  */
 #include <sqlite3.h>
 #include <stdio.h>
@@ -249,6 +253,60 @@ static void test_foreign_database(void)
     unlink(other);
 }
 
+/* The state of job id as another connection sees it. */
+static enum store_state state_seen(struct store *st, int64_t id)
+{
+    struct store_conn *o = store_acquire(st);
+    struct store_job job;
+    enum store_state s = STORE_NSTATES;
+
+    if (store_job_get(o, id, 0, &job) == STORE_OK) {
+        s = job.state;
+        store_job_cleanup(&job);
+    }
+    store_release(st, o);
+    return s;
+}
+
+static void test_batch(void)
+{
+    struct store *st = open_store();
+    struct store_conn *c = NULL;
+    struct store_submit a = sub("batch-a", 10), b = sub("batch-b", 10);
+    struct store_submit_out ao, bo;
+    struct store_job job;
+
+    CHECK(store_conn_open(st, &c) == STORE_OK);
+    CHECK(store_job_submit(c, &a, &ao) == STORE_OK);
+    CHECK(store_job_submit(c, &b, &bo) == STORE_OK);
+    for (int k = 0; k < 2; k++) {
+        CHECK(store_job_claim(c, "slurm", &job) == STORE_OK);
+        store_job_cleanup(&job);
+    }
+    CHECK(store_batch_begin(c) == STORE_OK);
+    CHECK(store_batch_begin(c) == STORE_EIO); /* no batch in a batch */
+    CHECK(store_job_finish(c, ao.id, "{\"r\":1}", "{}", 7) == STORE_OK);
+    /* a change that fails (already final) is undone alone */
+    CHECK(store_job_finish(c, ao.id, "{\"r\":2}", "{}", 7) == STORE_ECONFLICT);
+    /* one whose statement fails (its result row refused: no spectrum) is
+     * rolled back to its savepoint, and the batch goes on */
+    CHECK(store_job_finish(c, bo.id, "{}", NULL, 7) != STORE_OK);
+    CHECK(store_job_fail(c, bo.id, "lost") == STORE_OK);
+    CHECK(state_seen(st, ao.id) == STORE_RUNNING); /* not yet committed */
+    CHECK(state_seen(st, bo.id) == STORE_RUNNING);
+    CHECK(store_batch_end(c) == STORE_OK);
+    CHECK(state_seen(st, ao.id) == STORE_DONE);
+    CHECK(state_seen(st, bo.id) == STORE_FAILED);
+    CHECK(store_job_get(c, ao.id, 1, &job) == STORE_OK);
+    CHECK(job.result != NULL && strcmp(job.result, "{\"r\":1}") == 0);
+    store_job_cleanup(&job);
+    /* after the batch, each change commits on its own again */
+    CHECK(store_job_submit(c, &a, &ao) == STORE_OK);
+    CHECK(store_batch_end(c) == STORE_EIO); /* no batch open */
+    store_conn_close(c);
+    store_close(st);
+}
+
 int main(void)
 {
     const char *tmp = getenv("TMPDIR");
@@ -262,6 +320,7 @@ int main(void)
     RUN(test_idempotency_and_queue_cap);
     RUN(test_recovery);
     RUN(test_foreign_database);
+    RUN(test_batch);
     for (int i = 0; i < 3; i++) {
         char p[300];
         static const char *const sfx[] = {"", "-wal", "-shm"};
