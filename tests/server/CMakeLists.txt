@@ -26,7 +26,7 @@ if(MS_PYTHON3)
   foreach(t api bad_requests crash concurrency models gap busy diagnoses
             dashboard_api lock cost diskfull_writes edges threads cancel plans
             migrate harden backup quotas mesh_jobs outputs mesh_upload
-            mesh_transfer gap_size)
+            mesh_transfer gap_size sim_threads)
     add_test(NAME server_${t}
              COMMAND ${MS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_${t}.py
                      $<TARGET_FILE:millsimd>)
