@@ -20,7 +20,6 @@ sys.path.insert(0, os.path.join(os.path.dirname(
     os.path.dirname(os.path.abspath(__file__))), "server"))
 import slurmtest  # noqa: E402
 import msd  # noqa: E402
-from test_diskfull import fill  # noqa: E402
 
 
 def run(f, cluster, millsimd, millsim):
@@ -50,7 +49,7 @@ def full_disk(f, cluster, d, filler):
                              what="submitted")
     task = j["slurm_job_id"]
     cluster.wait_task(task, ("RUNNING",))
-    fill(filler)
+    msd.fill_disk(filler)
     cluster.wait_task(task, ("COMPLETED",), timeout=60)
     inst = slurmtest.instance(d.db)
     batch = [b for b in os.listdir(os.path.join(d.spool, inst))
