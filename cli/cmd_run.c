@@ -4,8 +4,8 @@
  * The spec is built exactly as the daemon builds it: the flags and the
  * --job file are merged into one JSON object (flags win), and that object
  * goes through codec_spec_from_json(), so a job is validated with the same
- * rules and messages through either door. Only --threads, --json and the
- * progress bar are CLI matters; everything else is a spec field.
+ * rules and messages through either door. Only --threads, --simd, --json
+ * and the progress bar are CLI matters; everything else is a spec field.
  *
  * Output: --json prints exactly codec_result_to_json()
  * (docs/job-spec.md#the-result-object); otherwise a readable table. The
@@ -125,6 +125,10 @@ static void run_usage(FILE *f)
                "(default: from the charge,\n"
                "                       1 below 2,000 media; the same N "
                "gives the same result)\n"
+               "  --simd PATH          pair law path: auto (default: "
+               "$MILLSIM_SIMD, else\n"
+               "                       scalar), scalar or avx2; the same "
+               "result on each\n"
                "  --json               print the result object as JSON\n"
                "  --out FILE           write that JSON to FILE atomically "
                "(fsync, rename);\n"
@@ -455,6 +459,7 @@ struct run_args {
     const char *collisions_path;
     const char *mesh_path, *center_text; /* --mesh, --mesh-center */
     int threads;
+    int simd; /* enum ms_simd */
     int want_json, no_progress;
 };
 
@@ -462,7 +467,7 @@ struct run_args {
 static int run_parse_args(int argc, char **argv, struct run_args *ra)
 {
     struct cli_args a;
-    const char *threads_text = NULL;
+    const char *threads_text = NULL, *simd_text = NULL;
 
     *ra = (struct run_args){.threads = MS_THREADS_AUTO};
     cli_args_init(&a, argc, argv);
@@ -508,7 +513,7 @@ static int run_parse_args(int argc, char **argv, struct run_args *ra)
             continue;
         }
         if (strcmp(a.arg, "--job") == 0 || strcmp(a.arg, "--threads") == 0 ||
-            strcmp(a.arg, "--out") == 0) {
+            strcmp(a.arg, "--out") == 0 || strcmp(a.arg, "--simd") == 0) {
             const char *v = cli_args_value(&a);
             if (v == NULL)
                 return CLI_EXIT_USAGE;
@@ -516,6 +521,8 @@ static int run_parse_args(int argc, char **argv, struct run_args *ra)
                 ra->job_path = v;
             else if (a.arg[2] == 'o')
                 ra->out_path = v;
+            else if (a.arg[2] == 's')
+                simd_text = v;
             else
                 threads_text = v;
             continue;
@@ -550,6 +557,9 @@ static int run_parse_args(int argc, char **argv, struct run_args *ra)
                              threads_text);
         ra->threads = n == 0 ? cli_nprocs() : (int)n;
     }
+    if (simd_text != NULL && (ra->simd = ms_simd_from_name(simd_text)) < 0)
+        return cli_usage("--simd: expected auto, scalar or avx2, got '%s'",
+                         simd_text);
     if (ra->out_path != NULL)
         ra->want_json = 1;
     if (ra->mesh_path != NULL && ra->mesh_path[0] == '\0')
@@ -841,6 +851,7 @@ int cli_cmd_run(int argc, char **argv)
 
     const struct job_opts opts = {
         .threads = ra.threads,
+        .simd = ra.simd,
         .progress = on_progress,
         .progress_ctx = &prog,
         .progress_interval_s = 0.1,

@@ -77,6 +77,7 @@ void job_run(const struct ms_spec *spec, const struct job_opts *o,
     if (su) {
         const struct ms_run_opts ro = {
             .threads = o->threads,
+            .simd = o->simd,
             .progress = o->progress,
             .progress_ctx = o->progress_ctx,
             .progress_interval_s = o->progress_interval_s,

@@ -64,6 +64,25 @@ static inline double chamber_side(const struct chamber_geom *g,
     return g->a - rho;
 }
 
+/* The gap of chamber_side alone, by the same operations (so the same
+ * bits): what the force stage needs for a medium out of reach of the
+ * side wall, without the normal's two divisions. */
+static inline double chamber_side_gap(const struct chamber_geom *g,
+                                      const double p[3])
+{
+    double cx = 0.0;
+    if (g->oval) {
+        if (p[0] > g->sx)
+            cx = g->sx;
+        else if (p[0] < -g->sx)
+            cx = -g->sx;
+        else
+            return g->a - fabs(p[1]);
+    }
+    double dx = p[0] - cx, dy = p[1];
+    return g->a - sqrt(dx * dx + dy * dy);
+}
+
 /* Smallest gap to any wall (for placement and the escape check); for a
  * mesh, at least its reach when farther (core/dem/meshgrid.h). */
 static inline double chamber_min_gap(const struct chamber_geom *g,

@@ -96,6 +96,7 @@
 #include "dem_events.h"
 #include "dem_int.h"
 #include "dem_simd.h"
+#include "dem_stream.h"
 #include "dem_team.h"
 #include "dem_wall.h"
 #include "vec.h"
@@ -151,6 +152,7 @@ void dem_free(struct dem *d)
     free(d->pres);
     free(d->pcand);
     free(d->prow);
+    free(d->pend);
     ev_log_free(d->ev, d->threads);
     dem_team_free(d->team);
     free(d);
@@ -162,14 +164,6 @@ static void update_pose(struct dem *d)
         d->p.pose(d->p.motion, d->t - d->t_motion, &d->pose);
     else
         mill_pose_rest(&d->pose);
-}
-
-/* Jar-frame coordinates of a lab point: o = Q^T (x - c). */
-static inline void jar_coords(const struct ms_pose *pose, const double x[3],
-                              double o[3])
-{
-    double q[3] = {x[0] - pose->c[0], x[1] - pose->c[1], x[2] - pose->c[2]};
-    vrot_t(pose->rot, q, o);
 }
 
 /* The per-medium, per-worker and renumbering arrays. 0 or -1 (OOM). */
@@ -266,8 +260,9 @@ struct dem *dem_new(const struct dem_params *p, int n, const double *xyz)
             : 0.5 * d->m * one_e2;
     d->skin = SKIN_FRACTION * 2.0 * p->radius;
     d->threads = p->threads > 0 ? p->threads : 1;
-    d->simd = dem_simd_select(p->simd);
-    if (alloc_arrays(d) != 0 || dem_list_grid(d, xyz) != MS_OK ||
+    char why[128];
+    if (dem_simd_resolve(p->simd, &d->simd, why, sizeof why) != 0 ||
+        alloc_arrays(d) != 0 || dem_list_grid(d, xyz) != MS_OK ||
         (d->threads > 1 && !(d->team = dem_team_new(d->threads)))) {
         dem_free(d);
         return NULL;
@@ -428,12 +423,14 @@ static inline __attribute__((always_inline)) void walls_of(struct dem *d, int i,
     static const double up[3] = {0, 0, 1}, dn[3] = {0, 0, -1};
     const double r = d->r;
     const double *pj = &d->xj[3 * i];
-    double nj[3], rw;
-    double gs = chamber_side(&d->p.geom, pj, nj, &rw);
     struct wslot *ws = &d->ws[NSLOT * i];
-    if (gs < r || ws[SLOT_SIDE].active)
+    /* the side wall's normal only for a contact (chamber_side_gap) */
+    if (chamber_side_gap(&d->p.geom, pj) < r || ws[SLOT_SIDE].active) {
+        double nj[3], rw;
+        double gs = chamber_side(&d->p.geom, pj, nj, &rw);
         wall_contact(d, i, &ws[SLOT_SIDE], MS_WALL_SIDE, gs, nj, rw, d->f,
                      d->tq, ta, eb, uel);
+    }
     double gt = d->p.geom.hz - pj[2], gb = d->p.geom.hz + pj[2];
     if (gt < r || ws[SLOT_TOP].active)
         wall_contact(d, i, &ws[SLOT_TOP], MS_WALL_TOP, gt, up, 0.0, d->f, d->tq,
@@ -570,29 +567,43 @@ forces_of(struct dem *d, const struct block *bk, struct ev_buf *eb,
     double uel = 0.0;
     const long off = d->nstart[i0];
     const int *ce = simd ? &d->pcand[off] : NULL;
+    const int *pe = simd ? &d->pend[off] : NULL;
     struct pair_res4 *res = simd ? &d->pres[off / 4 + bk->id] : NULL;
-    const long nc = simd ? dem_pairs_avx2(d, &pk, i0, i1, off, res) : 0;
-    long c = 0;
-    memset(&d->f[3 * (size_t)i0], 0, 3 * (size_t)(i1 - i0) * sizeof(double));
-    memset(&d->tq[3 * (size_t)i0], 0, 3 * (size_t)(i1 - i0) * sizeof(double));
+    long nx = 0;
+    const long nc = simd ? dem_pairs_avx2(d, &pk, i0, i1, off, res, &nx) : 0;
+    long c = 0, x = 0;
+    /* f and tq of the block are zero here: DRIFT zeroed them (dem_prime
+     * for the first pass). */
     for (int i = i0; i < i1; i++) {
         const double *xi = &d->x[3 * i];
         if (mesh)
             dem_mesh_walls(d, i, ta, eb, &uel);
         else if (d->p.walls)
             walls_of(d, i, ta, eb, &uel);
-        for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
-            struct pair *q = &d->pairs[e];
-            if (simd) {
-                if (c < nc && ce[c] == e) {
-                    pair_apply(d, e, i, i1, &res[c >> 2], (int)(c & 3), ta, eb,
+        if (simd) {
+            /* The row's contacts and ending contacts, merged in list
+             * order: the order of the scalar loop below, without walking
+             * the entries that do neither. */
+            const int e1 = d->nstart[i + 1];
+            for (;;) {
+                const int a = c < nc && ce[c] < e1 ? ce[c] : e1;
+                const int b = x < nx && pe[x] < e1 ? pe[x] : e1;
+                if (a < b) {
+                    pair_apply(d, a, i, i1, &res[c >> 2], (int)(c & 3), ta, eb,
                                &uel);
                     c++;
-                } else if (q->active) {
+                } else if (b < e1) {
+                    struct pair *q = &d->pairs[b];
                     event_end(d, ta, eb, &q->active, q->xi, &q->ut, &q->diss);
+                    x++;
+                } else {
+                    break;
                 }
-                continue;
             }
+            continue;
+        }
+        for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
+            struct pair *q = &d->pairs[e];
             const double *xk = &d->x[3 * q->j];
             double dx[3] = {xk[0] - xi[0], xk[1] - xi[1], xk[2] - xi[2]};
             double dist2 = vdot(dx, dx);
@@ -629,62 +640,14 @@ static void stage_forces(struct dem *d, const struct block *bk)
     }
 }
 
-/* Jar frame of block bk's media at pose; 1 if one of them has moved more
- * than half the skin since the last list build (NaN counts as moved). */
-static int jar_frame(struct dem *d, const struct block *bk,
-                     const struct ms_pose *pose)
-{
-    const double lim = 0.25 * d->skin * d->skin; /* (skin/2)^2 */
-    int need = d->pairs == NULL;
-    for (int i = bk->i0; i < bk->i1; i++) {
-        double *p = &d->xj[3 * i];
-        jar_coords(pose, &d->x[3 * i], p);
-        const double *b = &d->xb[3 * i];
-        double a = p[0] - b[0], c = p[1] - b[1], e = p[2] - b[2];
-        if (!(a * a + c * c + e * e <= lim))
-            need = 1;
-    }
-    return need;
-}
-
-/* Elements a..b-1: v += F dt/2m (half kick), x += v dt (drift), and the
- * full-step estimate v_e = v + F dt/2m; the same for w with tau dt/2I.
- * (restrict: distinct allocations; saying so lets the loop vectorise.) */
-static void kick_drift(size_t a, size_t b, double hm, double hi, double dt,
-                       double *restrict v, double *restrict w,
-                       double *restrict x, double *restrict ve,
-                       double *restrict we, const double *restrict f,
-                       const double *restrict tq)
-{
-    for (size_t k = a; k < b; k++) {
-        v[k] += f[k] * hm;
-        w[k] += tq[k] * hi;
-        x[k] += v[k] * dt;
-        ve[k] = v[k] + f[k] * hm;
-        we[k] = w[k] + tq[k] * hi;
-    }
-}
-
-/* Elements a..b-1: the second half kick v += F dt/2m, w += tau dt/2I. */
-static void kick(size_t a, size_t b, double hm, double hi, double *restrict v,
-                 double *restrict w, const double *restrict f,
-                 const double *restrict tq)
-{
-    for (size_t k = a; k < b; k++) {
-        v[k] += f[k] * hm;
-        w[k] += tq[k] * hi;
-    }
-}
-
-/* DRIFT of block bk: half kick, drift and velocity estimate, then the jar
- * frame and the rebuild flag. */
+/* DRIFT of block bk: half kick, drift and velocity estimate (which also
+ * zeroes the block's forces for FORCES), then the jar frame and the
+ * rebuild flag (dem_stream.c). */
 static void stage_drift(struct dem *d, const struct block *bk,
                         const struct ms_pose *pose)
 {
-    const double dt = d->p.dt, h = 0.5 * dt;
-    kick_drift(3 * (size_t)bk->i0, 3 * (size_t)bk->i1, h / d->m, h / d->inertia,
-               dt, d->v, d->w, d->x, d->ve, d->we, d->f, d->tq);
-    d->need_t[bk->id * PAD] = jar_frame(d, bk, pose);
+    dem_stream_kick_drift(d, bk->i0, bk->i1);
+    d->need_t[bk->id * PAD] = dem_stream_jar_frame(d, bk->i0, bk->i1, pose);
 }
 
 /*
@@ -694,8 +657,6 @@ static void stage_drift(struct dem *d, const struct block *bk,
  */
 static void stage_kick(struct dem *d, const struct block *bk, int second)
 {
-    const double h = 0.5 * d->p.dt;
-    const double hm = h / d->m, hi = h / d->inertia;
     const double mg[3] = {d->m * d->p.gravity[0], d->m * d->p.gravity[1],
                           d->m * d->p.gravity[2]};
     double *f = d->f, *tq = d->tq;
@@ -715,7 +676,7 @@ static void stage_kick(struct dem *d, const struct block *bk, int second)
         for (int k = 0; k < 3; k++)
             f[3 * j + k] += mg[k];
     if (second)
-        kick(3 * (size_t)bk->i0, 3 * (size_t)bk->i1, hm, hi, d->v, d->w, f, tq);
+        dem_stream_kick(d, bk->i0, bk->i1);
 }
 
 /* Wait until every worker has finished the current stage. */
@@ -784,7 +745,7 @@ ms_err dem_prime(struct dem *d)
     const struct block all = {.id = 0, .i0 = 0, .i1 = d->n, .gather = 0};
     const double hm = 0.5 * d->p.dt / d->m, hi = 0.5 * d->p.dt / d->inertia;
     update_pose(d);
-    if (jar_frame(d, &all, &d->pose)) {
+    if (dem_stream_jar_frame(d, 0, d->n, &d->pose)) {
         ms_err err = dem_list_rebuild(d);
         if (err != MS_OK)
             return err;

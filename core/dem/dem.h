@@ -63,7 +63,9 @@ struct dem_params {
                        track_ids */
     int simd;       /* pair law path: 0 (DEM_SIMD_AUTO) the environment's
                        MILLSIM_SIMD, else scalar; DEM_SIMD_SCALAR;
-                       DEM_SIMD_AVX2 (dem_simd.h) */
+                       DEM_SIMD_AVX2 (dem_simd.h). dem_new fails on
+                       a path dem_simd_resolve refuses; ms_run resolves
+                       it first, to say why. */
 };
 
 struct dem;

@@ -150,7 +150,8 @@ struct dem {
     int simd;
     struct pair_res4 *pres; /* npairs / 4 + threads + 1 blocks */
     int *pcand, *prow;      /* each contact's list entry and row (npairs) */
-    long cap_pres;          /* entries pcand and prow have room for */
+    int *pend;              /* the entries whose contact ends (npairs) */
+    long cap_pres;          /* entries pcand, prow, pend have room for */
 
     double elastic;
     double skin;

@@ -28,6 +28,7 @@
  * A change of contact_force or pair_law is a change here.
  */
 #include <stddef.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -48,18 +49,43 @@ static int cpu_has_avx2(void)
 #endif
 }
 
-int dem_simd_select(int requested)
+int dem_simd_from_name(const char *name)
+{
+    if (strcmp(name, "auto") == 0)
+        return DEM_SIMD_AUTO;
+    if (strcmp(name, "scalar") == 0)
+        return DEM_SIMD_SCALAR;
+    if (strcmp(name, "avx2") == 0)
+        return DEM_SIMD_AVX2;
+    return -1;
+}
+
+int dem_simd_resolve(int requested, int *path, char *msg, size_t msglen)
 {
     if (requested == DEM_SIMD_AUTO) {
         const char *env = getenv("MILLSIM_SIMD");
-        /* Scalar unless asked: on the Emax 5 mm charge the AVX2 path
-         * measured no faster (docs/validation.md, "The vectorised pair
-         * law"). */
-        requested =
-            env && strcmp(env, "avx2") == 0 ? DEM_SIMD_AVX2 : DEM_SIMD_SCALAR;
+        int e = env && env[0] ? dem_simd_from_name(env) : DEM_SIMD_AUTO;
+        if (e < 0) {
+            snprintf(msg, msglen,
+                     "MILLSIM_SIMD: unknown path '%.40s' (expected scalar, "
+                     "avx2 or auto)",
+                     env);
+            return -1;
+        }
+        /* auto: scalar unless asked. On the Emax 5 mm charge the AVX2
+         * path measured no faster (docs/validation.md, "The vectorised
+         * pair law"). */
+        requested = e == DEM_SIMD_AUTO ? DEM_SIMD_SCALAR : e;
     }
-    return requested == DEM_SIMD_AVX2 && cpu_has_avx2() ? DEM_SIMD_AVX2
-                                                        : DEM_SIMD_SCALAR;
+    if (requested != DEM_SIMD_SCALAR && requested != DEM_SIMD_AVX2) {
+        snprintf(msg, msglen,
+                 "simd: unknown path %d (expected auto, scalar or avx2)",
+                 requested);
+        return -1;
+    }
+    *path = requested == DEM_SIMD_AVX2 && cpu_has_avx2() ? DEM_SIMD_AVX2
+                                                         : DEM_SIMD_SCALAR;
+    return 0;
 }
 
 int dem_simd_reserve(struct dem *d)
@@ -73,10 +99,12 @@ int dem_simd_reserve(struct dem *d)
     free(d->pres);
     free(d->pcand);
     free(d->prow);
+    free(d->pend);
     d->pres = malloc((size_t)(cap / 4 + d->threads + 1) * sizeof *d->pres);
     d->pcand = malloc((size_t)cap * sizeof *d->pcand);
     d->prow = malloc((size_t)cap * sizeof *d->prow);
-    d->cap_pres = d->pres && d->pcand && d->prow ? cap : 0;
+    d->pend = malloc((size_t)cap * sizeof *d->pend);
+    d->cap_pres = d->pres && d->pcand && d->prow && d->pend ? cap : 0;
     return d->cap_pres ? 0 : -1;
 }
 
@@ -311,7 +339,7 @@ LANE void law_lanes(struct dem *d, const struct law4 *k, const int e4[4],
 }
 
 AVX2 long dem_pairs_avx2(struct dem *d, const struct pair_k *pk, int i0, int i1,
-                         long off, struct pair_res4 *res)
+                         long off, struct pair_res4 *res, long *nended)
 {
     const double dt = d->p.dt;
     const struct law4 k = {
@@ -334,20 +362,26 @@ AVX2 long dem_pairs_avx2(struct dem *d, const struct pair_k *pk, int i0, int i1,
         .roll = d->p.mu_r > 0.0,
     };
     const double tr2 = pk->two_r * pk->two_r;
-    int *ce = &d->pcand[off], *cr = &d->prow[off];
+    int *ce = &d->pcand[off], *cr = &d->prow[off], *pe = &d->pend[off];
     const int log = d->ev != NULL;
-    long nc = 0;
-    /* Contacts of the rows, in list order (branch-free append). */
+    long nc = 0, nx = 0;
+    /* Contacts of the rows and the contacts that end, in list order
+     * (branch-free appends). */
     for (int i = i0; i < i1; i++) {
         const double *xi = &d->x[3 * i];
         for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
-            const double *xk = &d->x[3 * d->pairs[e].j];
+            const struct pair *q = &d->pairs[e];
+            const double *xk = &d->x[3 * q->j];
             double a = xk[0] - xi[0], b = xk[1] - xi[1], c = xk[2] - xi[2];
+            const int in = a * a + b * b + c * c < tr2;
             ce[nc] = e;
             cr[nc] = i;
-            nc += a * a + b * b + c * c < tr2;
+            pe[nx] = e;
+            nc += in;
+            nx += !in & (q->active != 0);
         }
     }
+    *nended = nx;
     for (long c = 0; c < nc; c += 4) {
         int nl = nc - c < 4 ? (int)(nc - c) : 4;
         int e4[4], i4[4], j4[4];
@@ -362,11 +396,12 @@ AVX2 long dem_pairs_avx2(struct dem *d, const struct pair_k *pk, int i0, int i1,
     return nc;
 }
 
-#else /* no AVX2 in this build: dem_simd_select never picks it */
+#else /* no AVX2 in this build: dem_simd_resolve never picks it */
 
 long dem_pairs_avx2(struct dem *d, const struct pair_k *pk, int i0, int i1,
-                    long off, struct pair_res4 *res)
+                    long off, struct pair_res4 *res, long *nended)
 {
+    *nended = 0;
     (void)d;
     (void)pk;
     (void)i0;

@@ -9,6 +9,8 @@
 #ifndef MILLSIM_DEM_SIMD_H
 #define MILLSIM_DEM_SIMD_H
 
+#include <stddef.h>
+
 #include "dem_int.h"
 
 enum {
@@ -17,14 +19,20 @@ enum {
     DEM_SIMD_AVX2 = MS_SIMD_AVX2
 };
 
-/* The path an engine asked for `requested` uses: DEM_SIMD_SCALAR or
- * DEM_SIMD_AVX2. DEM_SIMD_AUTO takes the environment's MILLSIM_SIMD
- * ("avx2"; anything else, or unset, is scalar: the AVX2 path is not yet
- * faster, docs/validation.md). AVX2 is used only where the CPU has it (and
- * the build targets x86-64), else scalar. */
-int dem_simd_select(int requested);
+/* The path named name ("auto", "scalar", "avx2"): DEM_SIMD_AUTO,
+ * DEM_SIMD_SCALAR or DEM_SIMD_AVX2, or -1 for any other name. */
+int dem_simd_from_name(const char *name);
 
-/* Room for a contact per list entry in d->pcand and d->prow, and for
+/* The path an engine asked for `requested` uses, in *path: DEM_SIMD_SCALAR
+ * or DEM_SIMD_AVX2. DEM_SIMD_AUTO takes the environment's MILLSIM_SIMD
+ * (a name of dem_simd_from_name; unset, empty or "auto": scalar, as the
+ * AVX2 path is not yet faster, docs/validation.md). AVX2 is used only
+ * where the CPU has it (and the build targets x86-64), else scalar: the
+ * result is the same. 0; -1 with "field: problem" in msg when requested
+ * is no path or MILLSIM_SIMD names none. */
+int dem_simd_resolve(int requested, int *path, char *msg, size_t msglen);
+
+/* Room for a contact per list entry in d->pcand, d->prow and d->pend, and for
  * each worker block's contacts in d->pres (block b's start at
  * pres[nstart[i0] / 4 + b]: npairs / 4 + threads + 1 in all). Called after
  * a rebuild, by one worker. 0, or -1 on OOM. */
@@ -35,11 +43,13 @@ int dem_simd_reserve(struct dem *d);
  * in contact (centre distance below 2r), in list order, at pcand[off + c]
  * (entry), prow[off + c] (row) and lane c % 4 of res[c / 4] (its law),
  * c = 0, 1, ...; each one's spring is updated as the scalar pair_law
- * would. off is nstart[i0]; the collision log's fields of res are filled
- * only when the engine keeps a log. Returns the number of contacts. Only
- * on an AVX2 engine.
+ * would; and every entry out of contact whose contact was active (it ends
+ * now), in list order, at pend[off + x], x = 0 .. *nended - 1. off is
+ * nstart[i0]; the collision log's fields of res are filled only when the
+ * engine keeps a log. Returns the number of contacts. Only on an AVX2
+ * engine.
  */
 long dem_pairs_avx2(struct dem *d, const struct pair_k *pk, int i0, int i1,
-                    long off, struct pair_res4 *res);
+                    long off, struct pair_res4 *res, long *nended);
 
 #endif /* MILLSIM_DEM_SIMD_H */

@@ -467,8 +467,15 @@ int ms_threads_auto(int media_count)
 
 int ms_simd_available(int simd)
 {
+    int path = -1;
+    char why[128];
     return (simd == MS_SIMD_SCALAR || simd == MS_SIMD_AVX2) &&
-           dem_simd_select(simd) == simd;
+           dem_simd_resolve(simd, &path, why, sizeof why) == 0 && path == simd;
+}
+
+int ms_simd_from_name(const char *name)
+{
+    return dem_simd_from_name(name);
 }
 
 ms_err ms_run(const struct ms_setup *su, const struct ms_run_opts *opts,
@@ -480,6 +487,10 @@ ms_err ms_run(const struct ms_setup *su, const struct ms_run_opts *opts,
                         : asked == MS_THREADS_AUTO
                             ? ms_threads_auto(su->spec.media_count)
                             : 1;
+    int simd = MS_SIMD_SCALAR;
+    if (dem_simd_resolve(opts ? opts->simd : MS_SIMD_AUTO, &simd, msg,
+                         msglen) != 0)
+        return MS_EINVAL; /* before any sink has begun */
     /* idle cores at the start, before any thread of this run exists */
     const int idle = threads > 1 ? dem_idle_cores() : 1;
     struct stepper st = {
@@ -511,8 +522,8 @@ ms_err ms_run(const struct ms_setup *su, const struct ms_run_opts *opts,
     if (err == MS_OK)
         err = poll_cancel(&st, -1.0)
                   ? MS_ECANCELLED
-                  : build_engine(su, threads, opts ? opts->simd : 0, st.fk > 0,
-                                 st.events, &st.d, msg, msglen);
+                  : build_engine(su, threads, simd, st.fk > 0, st.events, &st.d,
+                                 msg, msglen);
     if (err == MS_EPLACE)
         goto out; /* build_engine named the field */
     if (err == MS_OK && poll_cancel(&st, -1.0))

@@ -158,7 +158,10 @@ static void test_with_log(void)
 
 int main(void)
 {
-    if (dem_simd_select(DEM_SIMD_AVX2) != DEM_SIMD_AVX2) {
+    int path = DEM_SIMD_SCALAR;
+    char why[128];
+    if (dem_simd_resolve(DEM_SIMD_AVX2, &path, why, sizeof why) != 0 ||
+        path != DEM_SIMD_AVX2) {
         fprintf(stderr, "test_simd: this CPU has no AVX2, skipped\n");
         return 77;
     }

@@ -409,10 +409,15 @@ int ms_threads_auto(int media_count);
 
 /* The path of the media–media pair law (docs/validation.md, "The
  * vectorised pair law"): both give the same result bit for bit, only the
- * speed differs. AUTO: the environment's MILLSIM_SIMD (avx2 | scalar),
- * else scalar (the AVX2 path is not yet faster). AVX2 needs a CPU with
- * it. */
+ * speed differs. AUTO: the environment's MILLSIM_SIMD (auto | scalar |
+ * avx2; unset or empty: auto), and auto is scalar (the AVX2 path is not
+ * yet faster). Any other value of MILLSIM_SIMD, or of ms_run_opts.simd,
+ * makes ms_run fail with MS_EINVAL naming it. AVX2 needs a CPU with it;
+ * without, the run takes scalar (same result; performance.simd says). */
 enum ms_simd { MS_SIMD_AUTO = 0, MS_SIMD_SCALAR = 1, MS_SIMD_AVX2 = 2 };
+
+/* The path called name ("auto", "scalar" or "avx2"), or -1. */
+int ms_simd_from_name(const char *name);
 
 /* 1 if a run asking for path simd (MS_SIMD_SCALAR or MS_SIMD_AVX2) gets
  * it on this machine, else 0 (AVX2: the CPU and the build have it). */
@@ -421,8 +426,8 @@ int ms_simd_available(int simd);
 struct ms_run_opts {
     int threads; /* worker threads (blocks) of the force loop; 0 or less
                     than -1: 1; MS_THREADS_AUTO: ms_threads_auto */
-    int simd;    /* enum ms_simd; AVX2 falls back to scalar on
-                    a CPU without it */
+    int simd;    /* enum ms_simd (MS_EINVAL if none); AVX2 falls
+                    back to scalar on a CPU without it */
     ms_progress_fn progress; /* may be NULL */
     void *progress_ctx;
     double progress_interval_s;  /* wall-clock seconds between calls;

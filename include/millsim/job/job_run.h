@@ -47,6 +47,7 @@ struct job_output {
 
 struct job_opts {
     int threads;             /* threads of the force loop (dem_team) */
+    int simd;                /* enum ms_simd: the pair law path */
     ms_progress_fn progress; /* may be NULL */
     void *progress_ctx;
     double progress_interval_s;
