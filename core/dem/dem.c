@@ -153,6 +153,8 @@ void dem_free(struct dem *d)
     free(d->pcand);
     free(d->prow);
     free(d->pend);
+    free(d->pej);
+    free(d->per);
     ev_log_free(d->ev, d->threads);
     dem_team_free(d->team);
     free(d);

@@ -151,6 +151,8 @@ struct dem {
     struct pair_res4 *pres; /* npairs / 4 + threads + 1 blocks */
     int *pcand, *prow;      /* each contact's list entry and row (npairs) */
     int *pend;              /* the entries whose contact ends (npairs) */
+    int *pej, *per;         /* each list entry's partner j and row i, as
+                               the list was built (npairs) */
     long cap_pres;          /* entries pcand, prow, pend have room for */
 
     double elastic;

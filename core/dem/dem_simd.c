@@ -90,22 +90,38 @@ int dem_simd_resolve(int requested, int *path, char *msg, size_t msglen)
 
 int dem_simd_reserve(struct dem *d)
 {
-    if (d->pres && d->npairs <= d->cap_pres)
-        return 0;
-    long cap = d->cap_pres ? d->cap_pres : 1024;
-    while (cap < d->npairs)
-        cap *= 2;
-    /* Contents need not survive: every pass writes before it reads. */
-    free(d->pres);
-    free(d->pcand);
-    free(d->prow);
-    free(d->pend);
-    d->pres = malloc((size_t)(cap / 4 + d->threads + 1) * sizeof *d->pres);
-    d->pcand = malloc((size_t)cap * sizeof *d->pcand);
-    d->prow = malloc((size_t)cap * sizeof *d->prow);
-    d->pend = malloc((size_t)cap * sizeof *d->pend);
-    d->cap_pres = d->pres && d->pcand && d->prow && d->pend ? cap : 0;
-    return d->cap_pres ? 0 : -1;
+    if (!d->pres || d->npairs > d->cap_pres) {
+        long cap = d->cap_pres ? d->cap_pres : 1024;
+        while (cap < d->npairs)
+            cap *= 2;
+        /* Contents need not survive: every pass writes before it reads.
+         * Four entries more than cap in the index arrays: the scan loads
+         * and stores four at a time. */
+        const size_t ni = (size_t)cap + 4;
+        free(d->pres);
+        free(d->pcand);
+        free(d->prow);
+        free(d->pend);
+        free(d->pej);
+        free(d->per);
+        d->pres = malloc((size_t)(cap / 4 + d->threads + 1) * sizeof *d->pres);
+        d->pcand = malloc(ni * sizeof *d->pcand);
+        d->prow = malloc(ni * sizeof *d->prow);
+        d->pend = malloc(ni * sizeof *d->pend);
+        d->pej = malloc(ni * sizeof *d->pej);
+        d->per = malloc(ni * sizeof *d->per);
+        d->cap_pres =
+            d->pres && d->pcand && d->prow && d->pend && d->pej && d->per ? cap
+                                                                          : 0;
+        if (!d->cap_pres)
+            return -1;
+    }
+    for (int i = 0; i < d->n; i++)
+        for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
+            d->pej[e] = d->pairs[e].j;
+            d->per[e] = i;
+        }
+    return 0;
 }
 
 #ifdef DEM_HAVE_AVX2
@@ -119,6 +135,35 @@ _Static_assert(offsetof(struct pair, ut) ==
 #define LANE static inline __attribute__((always_inline, target("avx2")))
 
 typedef __m256d v4;
+
+/* The byte shuffle (pshufb) that packs the int32 lanes set in a 4-bit
+ * mask to the front, in lane order (0x80: a zero byte). */
+static const unsigned char pack_lut[16][16] __attribute__((aligned(16))) = {
+    {0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80,
+     0x80, 0x80, 0x80, 0x80},
+    {0, 1, 2, 3, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80,
+     0x80, 0x80},
+    {4, 5, 6, 7, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80,
+     0x80, 0x80},
+    {0, 1, 2, 3, 4, 5, 6, 7, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80},
+    {8, 9, 10, 11, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80,
+     0x80, 0x80},
+    {0, 1, 2, 3, 8, 9, 10, 11, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80},
+    {4, 5, 6, 7, 8, 9, 10, 11, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80},
+    {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 0x80, 0x80, 0x80, 0x80},
+    {12, 13, 14, 15, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80,
+     0x80, 0x80},
+    {0, 1, 2, 3, 12, 13, 14, 15, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80,
+     0x80},
+    {4, 5, 6, 7, 12, 13, 14, 15, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80,
+     0x80},
+    {0, 1, 2, 3, 4, 5, 6, 7, 12, 13, 14, 15, 0x80, 0x80, 0x80, 0x80},
+    {8, 9, 10, 11, 12, 13, 14, 15, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80,
+     0x80},
+    {0, 1, 2, 3, 8, 9, 10, 11, 12, 13, 14, 15, 0x80, 0x80, 0x80, 0x80},
+    {4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 0x80, 0x80, 0x80, 0x80},
+    {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15},
+};
 
 LANE v4 bc(double a)
 {
@@ -365,21 +410,61 @@ AVX2 long dem_pairs_avx2(struct dem *d, const struct pair_k *pk, int i0, int i1,
     int *ce = &d->pcand[off], *cr = &d->prow[off], *pe = &d->pend[off];
     const int log = d->ev != NULL;
     long nc = 0, nx = 0;
-    /* Contacts of the rows and the contacts that end, in list order
-     * (branch-free appends). */
-    for (int i = i0; i < i1; i++) {
-        const double *xi = &d->x[3 * i];
-        for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
-            const struct pair *q = &d->pairs[e];
-            const double *xk = &d->x[3 * q->j];
-            double a = xk[0] - xi[0], b = xk[1] - xi[1], c = xk[2] - xi[2];
-            const int in = a * a + b * b + c * c < tr2;
-            ce[nc] = e;
-            cr[nc] = i;
-            pe[nx] = e;
-            nc += in;
-            nx += !in & (q->active != 0);
-        }
+    /* Contacts of the rows and the contacts that end, in list order: four
+     * entries at a time over the block's entries (their rows and partners
+     * from per and pej), the distance as the scalar loop's
+     * (a a + b b) + c c, the lanes in contact and those that end packed to
+     * the front (pack_lut) and appended; then the last entries one by one.
+     * Every store of four stays inside the block's share of the arrays
+     * (nc, nx <= e - off). */
+    const double *x = d->x;
+    const int *act = &d->pairs[0].active;
+    const int ie = (int)(sizeof(struct pair) / sizeof(int));
+    const long e1 = d->nstart[i1];
+    const v4 tr2v = bc(tr2);
+    const __m128i three = _mm_set1_epi32(3), step = _mm_set1_epi32(ie),
+                  iota = _mm_setr_epi32(0, 1, 2, 3), zero = _mm_setzero_si128();
+    long e = off; /* nstart[i0] */
+    (void)i0;
+    for (; e + 4 <= e1; e += 4) {
+        const __m128i jv = _mm_loadu_si128((const __m128i *)&d->pej[e]);
+        const __m128i iv = _mm_loadu_si128((const __m128i *)&d->per[e]);
+        const __m128i j3 = _mm_mullo_epi32(jv, three),
+                      i3 = _mm_mullo_epi32(iv, three);
+        const v4 a =
+            _mm256_i32gather_pd(x, j3, 8) - _mm256_i32gather_pd(x, i3, 8);
+        const v4 b = _mm256_i32gather_pd(x + 1, j3, 8) -
+                     _mm256_i32gather_pd(x + 1, i3, 8);
+        const v4 c = _mm256_i32gather_pd(x + 2, j3, 8) -
+                     _mm256_i32gather_pd(x + 2, i3, 8);
+        const int in = _mm256_movemask_pd(
+            _mm256_cmp_pd(a * a + b * b + c * c, tr2v, _CMP_LT_OQ));
+        const __m128i ev = _mm_add_epi32(_mm_set1_epi32((int)e), iota);
+        const __m128i sh = _mm_load_si128((const __m128i *)pack_lut[in]);
+        _mm_storeu_si128((__m128i *)&ce[nc], _mm_shuffle_epi8(ev, sh));
+        _mm_storeu_si128((__m128i *)&cr[nc], _mm_shuffle_epi8(iv, sh));
+        nc += __builtin_popcount((unsigned)in);
+        if (in == 0xF)
+            continue;
+        const __m128i av =
+            _mm_i32gather_epi32(act, _mm_mullo_epi32(ev, step), 4);
+        const int on =
+            0xF ^ _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(av, zero)));
+        const int end = on & ~in & 0xF;
+        const __m128i shx = _mm_load_si128((const __m128i *)pack_lut[end]);
+        _mm_storeu_si128((__m128i *)&pe[nx], _mm_shuffle_epi8(ev, shx));
+        nx += __builtin_popcount((unsigned)end);
+    }
+    for (; e < e1; e++) {
+        const int i = d->per[e];
+        const double *xi = &x[3 * i], *xk = &x[3 * d->pej[e]];
+        double a = xk[0] - xi[0], b = xk[1] - xi[1], c = xk[2] - xi[2];
+        const int in = a * a + b * b + c * c < tr2;
+        ce[nc] = (int)e;
+        cr[nc] = i;
+        pe[nx] = (int)e;
+        nc += in;
+        nx += !in & (d->pairs[e].active != 0);
     }
     *nended = nx;
     for (long c = 0; c < nc; c += 4) {

@@ -34,8 +34,9 @@ int dem_simd_resolve(int requested, int *path, char *msg, size_t msglen);
 
 /* Room for a contact per list entry in d->pcand, d->prow and d->pend, and for
  * each worker block's contacts in d->pres (block b's start at
- * pres[nstart[i0] / 4 + b]: npairs / 4 + threads + 1 in all). Called after
- * a rebuild, by one worker. 0, or -1 on OOM. */
+ * pres[nstart[i0] / 4 + b]: npairs / 4 + threads + 1 in all); and each
+ * entry's partner and row in d->pej and d->per, filled from the list.
+ * Called after a rebuild, by one worker. 0, or -1 on OOM. */
 int dem_simd_reserve(struct dem *d);
 
 /*
