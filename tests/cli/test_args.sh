@@ -78,6 +78,8 @@ expect_usage no-speed "speed_rpm" run --mill emax --media 10 --filling 0.3
 expect_usage seed-negative "seed" run $base --seed -1
 expect_usage seed-abc "--seed" run $base --seed x1
 expect_usage threads-bad "--threads" run $base --threads two
+expect_usage simd-bad "--simd" run $base --simd sse9
+expect_usage simd-case "--simd" run $base --simd AVX2
 expect_usage json-with-value "--json" run $base --json=yes
 expect_usage job-missing "missing.json" run $base --job "$tmp/missing.json"
 expect_usage job-no-value "--job" run $base --job
@@ -107,6 +109,17 @@ expect_usage bench-bad-simd "--simd" bench --simd avx512
 expect_usage bench-bad-case "--case" bench --case emax-7mm
 expect_usage bench-bad-rounds "--rounds" bench --rounds 0
 expect_usage bench-bad-baseline "--baseline" bench --baseline "$tmp/no-such-millsim"
+
+# An unknown MILLSIM_SIMD (the default of --simd auto) is an error too,
+# named, before the run starts; an explicit --simd does not read it.
+MILLSIM_SIMD=sse9 "$ms" run $base >"$tmp/out" 2>"$tmp/err" </dev/null
+rc=$?
+if [ "$rc" -ne 2 ] || ! grep -qF "MILLSIM_SIMD: unknown path 'sse9'" "$tmp/err" ||
+    [ -s "$tmp/out" ]; then
+    echo "FAIL simd-env: exit $rc:"; cat "$tmp/err"; fails=$((fails + 1))
+else
+    echo "ok   simd-env: $(cat "$tmp/err")"
+fi
 
 if [ "$fails" -ne 0 ]; then
     echo "$fails failed"

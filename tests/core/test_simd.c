@@ -14,7 +14,8 @@
  * (cross-block partner shares), and one thread with the collision log on
  * (pair_apply's log branch). A single ulp of difference anywhere in the
  * lane law shows up here. Exit 77 (ctest: skipped) on a CPU without AVX2,
- * where the AVX2 engine would silently be a second scalar one.
+ * where the AVX2 engine would silently be a second scalar one. First, on
+ * any CPU: how a path is named, and that an unknown name is refused.
  */
 #include <math.h>
 #include <stdio.h>
@@ -156,14 +157,72 @@ static void test_with_log(void)
     compare_paths(1, 1);
 }
 
+/* The path is named, never guessed: an unknown name, an unknown enum
+ * value and an unknown MILLSIM_SIMD are refused with a message naming
+ * the value; "auto" (or an unset or empty MILLSIM_SIMD) is scalar; and
+ * ms_run refuses such a run with MS_EINVAL before it starts. */
+static void test_path_names(void)
+{
+    char msg[256];
+    int path = -7;
+    CHECK(ms_simd_from_name("auto") == MS_SIMD_AUTO);
+    CHECK(ms_simd_from_name("scalar") == MS_SIMD_SCALAR);
+    CHECK(ms_simd_from_name("avx2") == MS_SIMD_AVX2);
+    CHECK(ms_simd_from_name("AVX2") == -1);
+    CHECK(ms_simd_from_name("") == -1);
+    CHECK(dem_simd_resolve(9, &path, msg, sizeof msg) != 0);
+    CHECK(strstr(msg, "simd") != NULL && strstr(msg, "9") != NULL);
+    CHECK(path == -7);
+    CHECK(setenv("MILLSIM_SIMD", "sse9", 1) == 0);
+    CHECK(dem_simd_resolve(DEM_SIMD_AUTO, &path, msg, sizeof msg) != 0);
+    CHECK(strstr(msg, "MILLSIM_SIMD") != NULL && strstr(msg, "sse9") != NULL);
+    /* an explicit path does not read the environment */
+    CHECK(dem_simd_resolve(DEM_SIMD_SCALAR, &path, msg, sizeof msg) == 0);
+    CHECK(path == DEM_SIMD_SCALAR);
+
+    struct ms_spec s;
+    struct ms_result r;
+    struct ms_run_opts o = {.threads = 1, .simd = MS_SIMD_AUTO};
+    CHECK(ms_spec_defaults(&s, "emax", msg, sizeof msg) == MS_OK);
+    s.speed_rpm = 800;
+    s.media_diameter_mm = 10;
+    s.filling_ratio = 0.05;
+    s.time.settle_s = 0.001;
+    s.time.warmup_s = 0.001;
+    s.time.measure_s = 0.002;
+    msg[0] = '\0';
+    CHECK(ms_run_spec(&s, &o, &r, msg, sizeof msg) == MS_EINVAL);
+    fprintf(stderr, "  refused: %s\n", msg);
+    CHECK(strstr(msg, "MILLSIM_SIMD") != NULL);
+    o.simd = 5;
+    CHECK(unsetenv("MILLSIM_SIMD") == 0);
+    CHECK(ms_run_spec(&s, &o, &r, msg, sizeof msg) == MS_EINVAL);
+    CHECK(strstr(msg, "simd") != NULL);
+    o.simd = MS_SIMD_SCALAR; /* the spec itself runs */
+    CHECK(ms_run_spec(&s, &o, &r, msg, sizeof msg) == MS_OK);
+    CHECK(r.performance.simd == MS_SIMD_SCALAR);
+
+    for (int k = 0; k < 2; k++) {
+        CHECK(setenv("MILLSIM_SIMD", k ? "auto" : "", 1) == 0);
+        path = -7;
+        CHECK(dem_simd_resolve(DEM_SIMD_AUTO, &path, msg, sizeof msg) == 0);
+        CHECK(path == DEM_SIMD_SCALAR);
+    }
+    CHECK(unsetenv("MILLSIM_SIMD") == 0);
+    CHECK(dem_simd_resolve(DEM_SIMD_AUTO, &path, msg, sizeof msg) == 0);
+    CHECK(path == DEM_SIMD_SCALAR);
+}
+
 int main(void)
 {
+    RUN(test_path_names);
     int path = DEM_SIMD_SCALAR;
     char why[128];
     if (dem_simd_resolve(DEM_SIMD_AVX2, &path, why, sizeof why) != 0 ||
         path != DEM_SIMD_AVX2) {
-        fprintf(stderr, "test_simd: this CPU has no AVX2, skipped\n");
-        return 77;
+        fprintf(stderr, "test_simd: this CPU has no AVX2, the paths' "
+                        "comparison skipped\n");
+        return check_report() != 0 ? check_report() : 77;
     }
     RUN(test_one_thread);
     RUN(test_two_threads);
