@@ -616,6 +616,37 @@ static void compound_to(const struct gap_report *r, json_t *root)
     json_object_set_new(root, "causes_excluded", ex);
 }
 
+/* An array of n doubles (NAN as null). New reference. */
+static json_t *nums(const double *v, size_t n)
+{
+    json_t *a = json_array();
+    for (size_t k = 0; k < n; k++)
+        json_array_append_new(a, num(v[k]));
+    return a;
+}
+
+/* A size measurement's curves (gap.h, docs/gap.md#size-distributions):
+ * t_s; for a psd its sizes_um and simulated_passing (raw DEM); under the
+ * cause cause_simulated (x50) and, for a psd, cause_passing, null when
+ * the cause is none. */
+static void size_curves_to(const struct gap_meas_report *m, json_t *o)
+{
+    int psd = m->observable == GAP_OBS_PSD;
+
+    json_object_set_new(o, "t_s", num(m->t_s));
+    if (psd) {
+        json_object_set_new(o, "sizes_um", nums(m->sizes_um, m->n_sizes));
+        json_object_set_new(o, "simulated_passing",
+                            nums(m->sim_passing, m->n_sizes));
+    }
+    json_object_set_new(o, "cause_simulated",
+                        m->has_cause ? num(m->cause_x50_um) : json_null());
+    if (psd)
+        json_object_set_new(o, "cause_passing",
+                            m->has_cause ? nums(m->cause_passing, m->n_sizes)
+                                         : json_null());
+}
+
 json_t *gap_json_report_to(const struct gap_report *r)
 {
     json_t *root = json_object(), *gap = json_object(), *per = json_array();
@@ -639,6 +670,8 @@ json_t *gap_json_report_to(const struct gap_report *r)
         json_object_set_new(o, "log_ratio", num(m->log_ratio));
         json_object_set_new(o, "sigma_log", num(m->sigma_log));
         json_object_set_new(o, "error_log", num(m->error_log));
+        if (gap_observable_is_size(m->observable))
+            size_curves_to(m, o);
         json_array_append_new(per, o);
         if (m->holdout) {
             json_t *h = json_object();

@@ -24,6 +24,7 @@ endif()
 set(MS_ASSET_FILES ${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard.js
     ${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_plot.js
     ${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_gap.js
+    ${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_gap_size.js
     ${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_compare.js
     ${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_grind.js
     ${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard.css
@@ -31,6 +32,7 @@ set(MS_ASSET_FILES ${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard.js
 set(MS_ASSETS "app.js=${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard.js"
     "plot.js=${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_plot.js"
     "gap.js=${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_gap.js"
+    "gapsize.js=${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_gap_size.js"
     "compare.js=${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_compare.js"
     "grind.js=${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard_grind.js"
     "app.css=${CMAKE_CURRENT_SOURCE_DIR}/web/dashboard.css"

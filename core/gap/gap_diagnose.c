@@ -805,6 +805,7 @@ ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
     if (err != MS_OK)
         goto out;
     holdout_shrink(&d);
+    gap_size_curves(&d);
     err = gap_next_search(&d, msg, msglen);
     if (err != MS_OK)
         goto out;

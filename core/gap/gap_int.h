@@ -292,6 +292,12 @@ int gap_size_model(const struct gap_set *set, const struct gap_cond *cd,
                    const struct gap_measurement *m, const struct gap_state *s,
                    double *q, double *x50_um);
 
+/* The size measurements' curves of d->rep.per (gap.h): the raw DEM and
+ * the compound cause of d->rep.causes; needs the size caches of d->conds
+ * (gap_size_curves.c). */
+struct gap_work;
+void gap_size_curves(struct gap_work *d);
+
 /* Standardised residuals of size measurement i (see gap_meas_resid). */
 size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
                       const struct gap_measurement *m,

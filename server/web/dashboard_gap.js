@@ -17,7 +17,8 @@
   const A = window.msapp, { $, views, get, send, kv, when, pm } = A;
 
   /* The unit of an observable of a set (docs/gap.md). */
-  const UNITS = { power_w: "W", collision_frequency_hz: "1/s", temperature_series: "W (from the series)" };
+  const UNITS = { power_w: "W", collision_frequency_hz: "1/s", temperature_series: "W (from the series)",
+    x50_um: "µm", psd: "µm (its x50)" };
   const unitOf = (obs) => UNITS[obs] || obs;
 
   /* "800 rpm · 10 mm · φ 0.3" of a spec or a measurement's conditions. */
@@ -191,6 +192,7 @@
       <td class="l">${Object.entries(c.params).map(([k, v]) => `${esc(k)} = ${pm(v, c.param_stderr[k])}`).join("<br>")}</td>
       <td>${fmt(c.train_rms_log, 3)}</td><td>${fmt(c.holdout_rms_log, 3)}</td><td>${fmt(c.score, 3)}</td><td>${fmt(c.lambda, 3)}</td>
       <td class="l ${c.identifiable ? "" : "warn"}">${c.identifiable ? "yes" : "no"}</td><td class="wrap">${esc(c.note)}</td></tr>`).join("");
+    window.msgapsize.draw(rep, meas); /* the size data, server/web/dashboard_gap_size.js */
   }
 
   views.diagnosis = {

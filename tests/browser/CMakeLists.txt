@@ -16,3 +16,13 @@ set_tests_properties(browser_dashboard PROPERTIES LABELS browser TIMEOUT 300
 if(MS_SANITIZE)
   set_tests_properties(browser_dashboard PROPERTIES ENVIRONMENT MS_SANITIZED=1)
 endif()
+# A diagnosis's size distributions (issue 22): four short DEM runs, then
+# the page's psd and x50(t) charts read back against the API.
+add_test(NAME browser_gap_size
+         COMMAND ${MS_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_dashboard_gap_size.py
+                 $<TARGET_FILE:millsimd> ${CMAKE_CURRENT_BINARY_DIR}/screenshots)
+set_tests_properties(browser_gap_size PROPERTIES LABELS browser TIMEOUT 300
+                     RUN_SERIAL TRUE)
+if(MS_SANITIZE)
+  set_tests_properties(browser_gap_size PROPERTIES ENVIRONMENT MS_SANITIZED=1)
+endif()

@@ -293,6 +293,17 @@ struct gap_meas_report {
     double error_log; /* |log_ratio|, series: RMS over its points */
     int holdout;      /* held out in some fold */
     double holdout_before, holdout_after; /* error_log, NAN if never held */
+    /* Size observables (x50_um, psd; gap_size_curves.c): the grinding
+     * time, the simulated passing at the measured sizes (psd: n_sizes)
+     * on the raw DEM and under the compound cause at its fit to all
+     * training data, and that cause's x50 (NAN, and has_cause 0, when the
+     * cause is none or its kinetics fail). */
+    double t_s;
+    size_t n_sizes;
+    double sizes_um[GAP_PSD_MAX];
+    double sim_passing[GAP_PSD_MAX], cause_passing[GAP_PSD_MAX];
+    double cause_x50_um;
+    int has_cause;
 };
 
 struct gap_slope {
