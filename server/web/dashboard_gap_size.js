@@ -1,6 +1,6 @@
 /*
- * dashboard_gap_size.js — a diagnosis's size data (docs/gap.md#size-
- * distributions, docs/dashboard.md#diagnoses): for a set with psd or
+ * dashboard_gap_size.js — a diagnosis's size data
+ * (docs/gap.md#size-distributions, docs/dashboard.md#diagnoses): for a set with psd or
  * x50_um measurements, per condition the measured cumulative passing with
  * its σ as error bars against the simulated curve of the raw DEM and of
  * the named cause at each measured time, and x50(t) measured against
