@@ -13,16 +13,19 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(MS_WERROR "Treat warnings as errors" ON)
-option(MS_OPENMP "Use OpenMP threads in the force loop" ON)
 set(MS_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
 # libFuzzer targets (tests/fuzz): clang, every library instrumented for
 # coverage and built with ASan + UBSan. Build only what they need:
 #   cmake -S . -B build-fuzz -DCMAKE_C_COMPILER=clang -DMS_FUZZ=ON
-#         -DMS_OPENMP=OFF && cmake --build build-fuzz --target fuzz_targets
+#         && cmake --build build-fuzz --target fuzz_targets
 option(MS_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
 add_compile_definitions(_POSIX_C_SOURCE=200809L)
-add_compile_options(-Wall -Wextra -Wshadow)
+# -Wmissing-prototypes: a non-static function is declared in its header
+# (or made static); -Wstrict-prototypes: f(void), not f(); -Wformat=2: no
+# format string built at run time; -Wvla: no stack arrays sized at run time.
+add_compile_options(-Wall -Wextra -Wshadow -Wmissing-prototypes
+                    -Wstrict-prototypes -Wformat=2 -Wvla)
 if(MS_WERROR)
   add_compile_options(-Werror)
 endif()

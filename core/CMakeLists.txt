@@ -11,7 +11,7 @@
 #                            surface, never runs it)
 #   millsim_gap     gap/     the sim-to-real gap method and its virtual lab
 #                            (may use the DEM and the models)
-# Pure C11 + libm (+ OpenMP): no HTTP, SQL or JSON. The public API is
+# Pure C11 + libm + POSIX threads: no HTTP, SQL or JSON. The public API is
 # include/millsim/{dem,models,gap}/; every header in a subsystem's folder is
 # private to it (the physics tests add the folder to their include path).
 function(ms_core_lib name dir)
@@ -28,20 +28,19 @@ ms_core_lib(millsim_grind grind)
 ms_core_lib(millsim_gap gap)
 target_link_libraries(millsim_models PUBLIC millsim_dem)
 target_link_libraries(millsim_grind PUBLIC millsim_dem)
-target_link_libraries(millsim_gap PUBLIC millsim_models millsim_dem)
+target_link_libraries(millsim_gap PUBLIC millsim_models millsim_grind millsim_dem)
 
-if(MS_OPENMP)
-  find_package(OpenMP)
-  if(OpenMP_C_FOUND)
-    target_link_libraries(millsim_dem PUBLIC OpenMP::OpenMP_C)
-    target_compile_definitions(millsim_dem PRIVATE MS_HAVE_OPENMP=1)
-  endif()
-endif()
-# The force loop is the hot path: let the compiler vectorise and contract.
-target_compile_options(millsim_dem PRIVATE -O3)
+# The force loop's worker team is POSIX threads (core/dem/dem_team.c).
+target_link_libraries(millsim_dem PUBLIC Threads::Threads)
+# Optimisation follows the build type (Release: -O3 from
+# CMAKE_C_FLAGS_RELEASE; Debug: -O0), for the DEM library as for the rest.
 # Every implicit conversion that may change a value is spelled out in the
 # DEM (the casts change no result: the fixed jobs' JSON stays identical).
 target_compile_options(millsim_dem PRIVATE -Wconversion)
+# No fused multiply-add anywhere in the DEM (GCC's default in ISO C mode,
+# clang's is "on"): the scalar and the AVX2 pair law (core/dem/dem_simd.c)
+# are the same IEEE operations in the same order, so they agree bit for bit.
+target_compile_options(millsim_dem PRIVATE -ffp-contract=off)
 
 # millsim_core: the four together, for the layers above that use them all.
 add_library(millsim_core INTERFACE)

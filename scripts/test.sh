@@ -47,7 +47,7 @@ ctest --test-dir build-asan --output-on-failure -j "$JOBS" -LE "browser|slurm"
 # Only the fuzz targets are built with libFuzzer's instrumentation.
 echo "== libFuzzer targets (60 s each)" >&2
 cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DCMAKE_C_COMPILER=clang-14 -DMS_FUZZ=ON -DMS_OPENMP=OFF \
+  -DCMAKE_C_COMPILER=clang-14 -DMS_FUZZ=ON \
   -DMS_FUZZ_SECONDS=60 >/dev/null
 cmake --build build-fuzz -j "$JOBS" --target fuzz_targets
 ctest --test-dir build-fuzz --output-on-failure -j "$JOBS" -L '^fuzz$'
@@ -59,5 +59,6 @@ ctest --test-dir build-fuzz --output-on-failure -j "$JOBS" -L '^fuzz$'
 echo "== ThreadSanitizer build and the threaded server tests" >&2
 cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DMS_SANITIZE=thread >/dev/null
-cmake --build build-tsan -j "$JOBS" --target millsimd test_server_store
+cmake --build build-tsan -j "$JOBS" --target millsimd test_server_store \
+  test_server_conn_limit
 ctest --test-dir build-tsan --output-on-failure -j "$JOBS" -L '^tsan$'

@@ -51,7 +51,7 @@ struct dem_params {
     int walls;        /* 0: no chamber walls (free-space tests) */
     dem_pose_fn pose; /* NULL: walls at rest at the origin */
     const struct mill_motion *motion; /* pose's constants, borrowed */
-    int threads;    /* worker blocks (OpenMP threads); <= 0: 1 */
+    int threads;    /* worker blocks (and threads, dem_team.h); <= 0: 1 */
     int reorder;    /* renumber media in cell order at each list
                        rebuild (faster for large charges; indices
                        then change, so tests of single media keep
@@ -61,6 +61,9 @@ struct dem_params {
                        the frame output asks for it */
     int log_events; /* keep a collision log (dem_events_drain); implies
                        track_ids */
+    int simd;       /* pair law path: 0 (DEM_SIMD_AUTO) the environment's
+                       MILLSIM_SIMD, else scalar; DEM_SIMD_SCALAR;
+                       DEM_SIMD_AVX2 (dem_simd.h) */
 };
 
 struct dem;
@@ -86,6 +89,15 @@ MS_MUST_CHECK ms_err dem_prime(struct dem *d);
  * changes nothing: dem_step(d, a) then dem_step(d, b) leaves the state
  * dem_step(d, a + b) leaves, bit for bit (callers slice by wall time). */
 MS_MUST_CHECK ms_err dem_step(struct dem *d, long n);
+
+/* Steps dem_step ran so far with one thread per block (*full), and in all
+ * (*all); with one block both stay 0. The rest ran on one thread
+ * (dem_team.c: the team shrinks when a second thread does not pay). */
+void dem_team_steps(const struct dem *d, long *full, long *all);
+
+/* Run every later dem_step on m threads (m <= 0: chosen by timing, the
+ * default); no-op with one block. For tests: no result depends on m. */
+void dem_set_team(struct dem *d, int m);
 
 /* Mill clock origin: the walls start moving at this simulated time. */
 void dem_set_motion_start(struct dem *d, double t);
@@ -131,6 +143,8 @@ const double *dem_forces(const struct dem *d);
 const int *dem_ids(const struct dem *d);
 /* Pose of the jar at the current time. */
 const struct ms_pose *dem_pose(const struct dem *d);
+/* The pair law path in use: DEM_SIMD_SCALAR or DEM_SIMD_AVX2. */
+int dem_simd_path(const struct dem *d);
 /* Number of neighbour-list rebuilds so far (for the bench). */
 long dem_rebuilds(const struct dem *d);
 

@@ -36,6 +36,32 @@ struct pair_out {
     double t[3];
 };
 
+/* The results of up to four media–media contacts, lane l of each array
+ * (struct of arrays, so that the four-lane law stores each with one
+ * instruction; the scalar law fills lane 0): from the pair law (scalar:
+ * dem.c's pair_law; AVX2: dem_simd.c) to its bookkeeping (dem.c's
+ * pair_apply, in list order). */
+struct pair_res4 {
+    double f[3][4];  /* contact force on i */
+    double tp[3][4]; /* torque on i: rc n x F_t + tau_roll */
+    double tm[3][4]; /* torque on j: rc n x F_t - tau_roll */
+    double fn[4];    /* normal force (positive = repulsive) */
+    double diss[4];  /* energy dissipated this step */
+    double uel[4];   /* energy stored in the springs */
+    double vn[4];    /* ve . n: the impact speed when the contact begins */
+    /* for the collision log only: */
+    double n[3][4];   /* unit normal from i to j */
+    double ve[3][4];  /* relative contact velocity */
+    double arm[3][4]; /* rc n, centre of i to the contact point */
+};
+
+/* Constants of every media–media contact, computed once per pass. */
+struct pair_k {
+    double r, two_r;
+    double rstar, mstar; /* equal spheres: 1/R* = 2/r, 1/m* = 2/m */
+    double inv2;         /* 1/I_i + 1/I_j = 2/I */
+};
+
 /* Per-worker scalars, padded to their own cache lines (false sharing). */
 #define PAD 8 /* doubles / ints per 64-byte line */
 
@@ -81,6 +107,10 @@ struct dem {
     int *mstart, *mlist;         /* mesh: each medium's candidate triangles
                                     (CSR, rebuilt with the list) */
     long mcap;
+    double mcut;      /* mesh: the distance of those candidates */
+    int *mnear, *mnn; /* mesh: near lists (dem_mesh_near.c), stale if < 0 */
+    double *mref;     /* mesh: where each near list was taken */
+    long mncap;
 
     int *nstart; /* n + 1 */
     struct pair *pairs;
@@ -113,11 +143,28 @@ struct dem {
     struct tally_slot *tally; /* per worker */
     ms_err step_err;          /* a rebuild's error, seen by every worker */
     struct ev_log *ev;        /* collision log (p.log_events), else NULL */
+    struct dem_team *team;    /* threads > 1: the workers (dem_team.h) */
+
+    /* pair law path (dem_simd.h): DEM_SIMD_SCALAR or DEM_SIMD_AVX2; the
+     * AVX2 path's contacts of the pass, npairs room (dem_simd_reserve) */
+    int simd;
+    struct pair_res4 *pres; /* npairs / 4 + threads + 1 blocks */
+    int *pcand, *prow;      /* each contact's list entry and row (npairs) */
+    long cap_pres;          /* entries pcand and prow have room for */
 
     double elastic;
     double skin;
     long rebuilds;
 };
+
+static inline struct pair_k dem_pair_k(const struct dem *d)
+{
+    return (struct pair_k){.r = d->r,
+                           .two_r = 2.0 * d->r,
+                           .rstar = 0.5 * d->r,
+                           .mstar = 0.5 * d->m,
+                           .inv2 = 2.0 / d->inertia};
+}
 
 /* Size the cell grid over the jar (or, without walls, the start box of
  * xyz) and allocate it. MS_ENOMEM on allocation failure. */
@@ -140,5 +187,55 @@ void dem_mesh_walls(struct dem *d, int i, struct dem_tally *ta,
  * (jar frame), so, like the neighbour list, valid until the next rebuild
  * (dem_mesh.c; called by dem_list_rebuild after renumbering). */
 MS_MUST_CHECK ms_err dem_mesh_candidates(struct dem *d);
+
+/* Mark every near list stale after dem_mesh_candidates has rebuilt the
+ * candidates (within mcut) and size their storage: MS_ENOMEM on OOM
+ * (dem_mesh_near.c). */
+MS_MUST_CHECK ms_err dem_mesh_near_reset(struct dem *d);
+
+/* The near lists' own skin, as a fraction of the neighbour skin: smaller
+ * refreshes more often (each a pass over the rebuild's list), larger keeps
+ * more triangles per step. 0.02 to 0.1 cost about the same and 0.25
+ * clearly more on the 1024-segment cylinder and the 4096-segment stadium
+ * (the mesh functions' share of the samples against the pair forces',
+ * perf record of millsim bench --quick --case ...; docs/meshes.md#speed). */
+#define MESH_NEAR_SKIN 0.05
+
+/* A medium with this few candidates uses them as they are: a near list
+ * would save less than it costs (a coarse mesh: at 64 segments a medium
+ * at the wall has two to four). */
+#define MESH_NEAR_MIN 8
+
+/* Relative slack on the near cut against rounding: a superset is harmless
+ * (the step rejects what it cannot touch), a missing triangle is not. */
+#define MESH_NEAR_SLACK 1e-9
+
+/* Take medium i's near list afresh from its candidates (dem_mesh_near.c):
+ * its length, *cand pointing at it. */
+int dem_mesh_near_refresh(struct dem *d, int i, const int **cand);
+
+/* Medium i's near list: the candidates it can touch while it stays near
+ * where the list was taken (taken afresh when it has moved on), in
+ * candidate order; its length, *cand pointing at it (NULL when 0). Called
+ * by the worker that owns i (dem_mesh.c); inline, as it runs for every
+ * medium at every step. */
+static inline int dem_mesh_near(struct dem *d, int i, const int **cand)
+{
+    const int c0 = d->mstart[i], nc = d->mstart[i + 1] - c0;
+    *cand = NULL;
+    if (nc == 0)
+        return 0;
+    *cand = &d->mlist[c0];
+    if (nc <= MESH_NEAR_MIN || !d->mnn)
+        return nc;
+    const double half = 0.5 * MESH_NEAR_SKIN * d->skin;
+    const double *p = &d->xj[3 * i], *ref = &d->mref[3 * i];
+    double a = p[0] - ref[0], b = p[1] - ref[1], c = p[2] - ref[2];
+    if (d->mnn[i] >= 0 && a * a + b * b + c * c < half * half) {
+        *cand = &d->mnear[c0];
+        return d->mnn[i];
+    }
+    return dem_mesh_near_refresh(d, i, cand);
+}
 
 #endif /* MILLSIM_DEM_INT_H */

@@ -14,6 +14,7 @@
 
 #define MAX_CELLS   (4L * 1024 * 1024)  /* grid coarsened beyond this */
 #define MAX_ENTRIES (64L * 1024 * 1024) /* triangle listings in all cells */
+#define GAP_SLACK   1e-9 /* relative: a plane bound prunes only beyond it */
 #define CELL_FRACTION                                                          \
     0.5 /* cell side / reach: smaller cells list fewer                         \
            triangles each, at more memory */
@@ -46,7 +47,8 @@ static int load_triangles(struct mesh_grid *g, const struct ms_chamber *c)
 {
     const struct ms_mesh *m = c->mesh;
     g->nt = m->nt;
-    g->t = malloc((size_t)m->nt * sizeof *g->t);
+    g->t =
+        calloc((size_t)m->nt, sizeof *g->t); /* flat until mesh_smooth_build */
     if (!g->t)
         return -1;
     for (int k = 0; k < 3; k++) {
@@ -87,6 +89,24 @@ static int load_triangles(struct mesh_grid *g, const struct ms_chamber *c)
     return 0;
 }
 
+/* A lower bound of the distance from p to triangle t: the plane's and the
+ * three edge planes' (the triangle lies behind each), the larger. *inside
+ * is set when p projects into the face (then the bound is the distance). */
+static double tri_bound(const struct mtri *t, const double p[3], int *inside)
+{
+    double lb = fabs(vdot(t->n, p) - t->off);
+    int in = 1;
+    for (int k = 0; k < 3; k++) {
+        double e = vdot(t->m[k], p) - t->eo[k];
+        if (e > 0.0) {
+            in = 0;
+            lb = e > lb ? e : lb;
+        }
+    }
+    *inside = in;
+    return lb;
+}
+
 /* Cell range [c0, c1] per axis covered by triangle i's box plus reach. */
 static void tri_cells(const struct mesh_grid *g, int i, int c0[3], int c1[3])
 {
@@ -112,11 +132,22 @@ static int tri_near_cell(const struct mesh_grid *g, int i, int x, int y, int z)
     const double c[3] = {g->glo[0] + (x + 0.5) * g->h,
                          g->glo[1] + (y + 0.5) * g->h,
                          g->glo[2] + (z + 0.5) * g->h};
+    const struct mtri *t = &g->t[i];
+    double lim = g->reach + 0.8660254037844387 * g->h; /* sqrt(3)/2 */
+    /* The bound decides most cells without the closest point: beyond lim
+     * (most cells of a long triangle's box), or over the face well within
+     * it. The slack leaves the close calls to the closest point, so the
+     * lists are the ones it alone makes. */
+    int in;
+    double lb = tri_bound(t, c, &in);
+    if (lb > lim * (1.0 + GAP_SLACK))
+        return 0;
+    if (in && lb < lim * (1.0 - GAP_SLACK))
+        return 1;
     double q[3], d[3];
-    mtri_closest(&g->t[i], c, q);
+    mtri_closest(t, c, q);
     for (int k = 0; k < 3; k++)
         d[k] = q[k] - c[k];
-    double lim = g->reach + 0.8660254037844387 * g->h; /* sqrt(3)/2 */
     return vdot(d, d) <= lim * lim;
 }
 
@@ -314,14 +345,34 @@ double mesh_grid_gap(const struct mesh_grid *g, const double p[3])
         return -g->reach;
     if (g->cls[c] != CELL_SURF)
         return g->cls[c] == CELL_IN ? g->reach : -g->reach;
-    double d2 = g->reach * g->reach;
+    /* The nearest triangle: a triangle whose lower bound (tri_bound)
+     * exceeds the nearest distance so far cannot be nearer and is not
+     * measured (the slack: rounding cannot drop the nearest). */
+    double d2 = g->reach * g->reach, s_best = 0.0;
+    int face = 0, in;
     for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
+        const struct mtri *t = &g->t[g->clist[e]];
+        double lb = tri_bound(t, p, &in);
+        if (lb * lb > d2 * (1.0 + GAP_SLACK))
+            continue;
+        double s = vdot(t->n, p) - t->off;
         double q[3], dx[3];
-        mtri_closest(&g->t[g->clist[e]], p, q);
+        int region = mtri_closest(t, p, q);
         for (int k = 0; k < 3; k++)
             dx[k] = q[k] - p[k];
-        d2 = fmin(d2, vdot(dx, dx));
+        double e2 = vdot(dx, dx);
+        if (e2 < d2) {
+            face = region == MT_FACE;
+            s_best = s;
+            d2 = e2;
+        }
     }
     double dist = sqrt(d2);
+    /* Closest in a face's interior: the segment p -> q crosses no other
+     * triangle (it would hold a nearer point), so p is on the side of
+     * that face its plane says (outward normals). Else (an edge, a
+     * vertex, nothing within reach) the parity of a ray's crossings. */
+    if (face && s_best != 0.0)
+        return s_best < 0.0 ? dist : -dist;
     return inside(g, p) ? dist : -dist;
 }

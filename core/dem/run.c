@@ -49,6 +49,8 @@
 #include <time.h>
 
 #include "dem.h"
+#include "dem_simd.h"
+#include "dem_team.h"
 #include "place.h"
 #include "plan.h"
 #include "setup.h"
@@ -81,7 +83,7 @@ static double sem(const double *x, int n)
 
 /* Place the charge on the setup's lattice sites (jar frame), move it to
  * the lab at rest (x = c + Q p at the rest pose) and make the engine. */
-static ms_err build_engine(const struct ms_setup *su, int threads,
+static ms_err build_engine(const struct ms_setup *su, int threads, int simd,
                            int track_ids, int log_events, struct dem **out,
                            char *msg, size_t msglen)
 {
@@ -105,6 +107,7 @@ static ms_err build_engine(const struct ms_setup *su, int threads,
     }
     struct dem_params p = su->params;
     p.threads = threads;
+    p.simd = simd;
     p.track_ids = track_ids;
     p.log_events = log_events;
     struct dem *d = dem_new(&p, n, xyz);
@@ -429,7 +432,7 @@ static void sinks_end(const struct ms_run_opts *o, size_t begun, ms_err rc)
 
 /* The result's performance block and warnings after a finished window. */
 static void finish(const struct ms_setup *su, const struct stepper *st,
-                   const struct window *w, double wall, int threads,
+                   const struct window *w, double wall, int threads, int idle,
                    struct ms_result *out)
 {
     reduce(&su->plan, w, st->d, su->spec.media_count, out);
@@ -438,14 +441,47 @@ static void finish(const struct ms_setup *su, const struct stepper *st,
     out->performance.particle_steps_per_s =
         wall > 0.0 ? (double)st->total * su->spec.media_count / wall : 0.0;
     out->performance.threads = threads;
+    out->performance.simd = dem_simd_path(st->d);
     ms_quality_check(&su->spec, out); /* core/dem/quality.c */
+    if (threads > 1 && threads > idle && out->n_warnings < MS_WARNINGS_MAX) {
+        struct ms_warning *wn = &out->warnings[out->n_warnings++];
+        long full, all;
+        dem_team_steps(st->d, &full, &all);
+        snprintf(wn->code, sizeof wn->code, "threads_oversubscribed");
+        snprintf(wn->detail, sizeof wn->detail,
+                 "%d threads, %d of %d cores idle at the start; %.0f %% of "
+                 "the steps ran on %d threads, the rest on one",
+                 threads, idle, dem_cores(),
+                 all > 0 ? 100.0 * (double)full / (double)all : 0.0, threads);
+    }
+}
+
+int ms_threads_auto(int media_count)
+{
+    int cores = dem_cores(), t;
+    if (media_count < MS_THREADS_MIN_MEDIA)
+        return 1;
+    t = media_count / (MS_THREADS_MIN_MEDIA / 2);
+    return t < cores ? t : cores;
+}
+
+int ms_simd_available(int simd)
+{
+    return (simd == MS_SIMD_SCALAR || simd == MS_SIMD_AVX2) &&
+           dem_simd_select(simd) == simd;
 }
 
 ms_err ms_run(const struct ms_setup *su, const struct ms_run_opts *opts,
               struct ms_result *out, char *msg, size_t msglen)
 {
     const struct plan *pl = &su->plan;
-    const int threads = opts && opts->threads > 0 ? opts->threads : 1;
+    const int asked = opts ? opts->threads : 1;
+    const int threads = asked > 0 ? asked
+                        : asked == MS_THREADS_AUTO
+                            ? ms_threads_auto(su->spec.media_count)
+                            : 1;
+    /* idle cores at the start, before any thread of this run exists */
+    const int idle = threads > 1 ? dem_idle_cores() : 1;
     struct stepper st = {
         .opts = opts,
         .done = 0,
@@ -475,8 +511,8 @@ ms_err ms_run(const struct ms_setup *su, const struct ms_run_opts *opts,
     if (err == MS_OK)
         err = poll_cancel(&st, -1.0)
                   ? MS_ECANCELLED
-                  : build_engine(su, threads, st.fk > 0, st.events, &st.d, msg,
-                                 msglen);
+                  : build_engine(su, threads, opts ? opts->simd : 0, st.fk > 0,
+                                 st.events, &st.d, msg, msglen);
     if (err == MS_EPLACE)
         goto out; /* build_engine named the field */
     if (err == MS_OK && poll_cancel(&st, -1.0))
@@ -491,7 +527,7 @@ ms_err ms_run(const struct ms_setup *su, const struct ms_run_opts *opts,
     if (err == MS_OK)
         err = measure(&st, pl, &w);
     if (err == MS_OK) {
-        finish(su, &st, &w, ms_mono_s() - t0, threads, out);
+        finish(su, &st, &w, ms_mono_s() - t0, threads, idle, out);
     } else if (err == MS_EUNSTABLE) {
         snprintf(msg, msglen,
                  "time.timestep_fraction: the simulation became unstable "

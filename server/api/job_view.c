@@ -88,6 +88,21 @@ void job_view_cache_clear(void)
     }
 }
 
+void job_view_cache_drop(int64_t id)
+{
+    struct job_view_slot *s;
+
+    pthread_once(&job_view_cache_once, job_view_cache_init);
+    s = &job_view_cache[(uint64_t)id % JOB_VIEW_CACHE_SLOTS];
+    pthread_mutex_lock(&s->mu);
+    if (s->id == id) {
+        free(s->text);
+        s->text = NULL;
+        s->id = 0;
+    }
+    pthread_mutex_unlock(&s->mu);
+}
+
 /* Append s as a JSON string literal. */
 static void job_view_sb_string(struct strbuf *sb, const char *s)
 {
@@ -109,6 +124,18 @@ static void job_view_sb_time(struct strbuf *sb, const char *key, int64_t ms)
     }
     util_format_time(ms, ts, sizeof ts);
     strbuf_printf(sb, ",\"%s\":\"%s\"", key, ts);
+}
+
+/* Whether spec (the stored canonical text) asks for frames: its
+ * output.frames is an object (docs/frames.md#the-service). */
+static int job_view_has_frames(const char *spec)
+{
+    json_t *root = spec ? json_loads(spec, 0, NULL) : NULL;
+    json_t *out = json_object_get(root, "output");
+    int has = json_is_object(json_object_get(out, "frames"));
+
+    json_decref(root);
+    return has;
 }
 
 /* The job object from its "{" through links, without the closing "}". */
@@ -169,12 +196,25 @@ static void job_view_render_head_sb(const struct store_job *job,
                       (long long)job->coll_events, (long long)job->coll_kept,
                       job->coll_kept < job->coll_events ? "true" : "false",
                       job->coll_complete ? "true" : "false");
+    /* the frames and collision log were deleted by --retain-outputs
+     * (docs/service.md#retention) */
+    if (job->outputs_removed_at > 0) {
+        strbuf_puts(sb, ",\"outputs_removed\":{\"by\":\"retention\"");
+        job_view_sb_time(sb, "at", job->outputs_removed_at);
+        strbuf_puts(sb, "}");
+    }
     strbuf_printf(sb,
                   ",\"links\":{\"self\":\"/v1/jobs/%lld\","
                   "\"spectrum\":\"/v1/jobs/%lld/spectrum\"",
                   (long long)job->id, (long long)job->id);
     if (job->has_coll_log)
         strbuf_printf(sb, ",\"collisions\":\"/v1/jobs/%lld/collisions.csv\"",
+                      (long long)job->id);
+    /* every frame file in one tar; the single files are under
+     * /v1/jobs/{id}/frames/ (run.pvd first); none once retention
+     * removed them */
+    if (job_view_has_frames(job->spec) && job->outputs_removed_at <= 0)
+        strbuf_printf(sb, ",\"frames\":\"/v1/jobs/%lld/frames.tar\"",
                       (long long)job->id);
     strbuf_puts(sb, "}");
 }
@@ -241,7 +281,8 @@ static json_t *job_view_spec_summary(const char *text)
     static const char *const keys[] = {
         "mill",          "speed_rpm",   "media_diameter_mm",
         "filling_ratio", "media_count", "speed_ratio",
-        "seed",          "time",        NULL};
+        "seed",          "time",        "contact",
+        "chamber",       NULL};
     json_t *sp = json_loads(text, 0, NULL), *o;
 
     if (sp == NULL)

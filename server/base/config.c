@@ -31,10 +31,12 @@ static const char config_usage_text[] =
     "  --port-file FILE         write the bound port there once listening\n"
     "  --db PATH                SQLite database, default ./millsim.db\n"
     "  --workers N              DEM worker threads, default: cores\n"
-    "  --sim-threads N          OpenMP threads per job, default 1\n"
+    "  --sim-threads N          force-loop threads per job, default 1\n"
     "  --http-threads N         HTTP thread pool, default: 2 x cores\n"
     "  --max-queue N            queued jobs before 429, default 10000\n"
     "  --max-body BYTES         request body cap, default 1048576\n"
+    "  --max-mesh-bytes BYTES   mesh file cap (POST /v1/meshes), default "
+    "67108864\n"
     "  --frames-quota-mb N      frames one job may store (output.frames), "
     "default 256\n"
     "  --max-collision-events N collision events one job may store "
@@ -47,6 +49,23 @@ static const char config_usage_text[] =
     "(token or\n"
     "                           address) stored may take before 507, "
     "default 1073741824\n"
+    "  --max-frames-storage BYTES  bytes of frames all jobs may hold before "
+    "507,\n"
+    "                           default 17179869184 (16 GiB)\n"
+    "  --max-client-frames-storage BYTES  bytes of frames one client's jobs "
+    "may\n"
+    "                           hold before 507, default 4294967296 (4 GiB)\n"
+    "  --max-collisions-storage BYTES  bytes of collision logs all jobs may "
+    "hold\n"
+    "                           before 507, default 4294967296 (4 GiB)\n"
+    "  --max-client-collisions-storage BYTES  bytes of collision logs one "
+    "client's\n"
+    "                           jobs may hold before 507, default "
+    "1073741824\n"
+    "  --retain-outputs DAYS    delete frames and collision logs of jobs "
+    "ended\n"
+    "                           DAYS ago (fractions allowed), default 0 = "
+    "keep\n"
     "  --token-file FILE        bearer token required for writes\n"
     "  --backup-dir DIR         where POST /v1/admin/backup writes (needs "
     "the token)\n"
@@ -128,10 +147,16 @@ void config_defaults(struct config *cfg)
     cfg->http_threads = config_cores() * 2 > 16 ? 16 : config_cores() * 2;
     cfg->max_queue = 10000;
     cfg->max_body = 1024 * 1024;
+    cfg->max_mesh_bytes = 64 * 1024 * 1024;
     cfg->frames_quota_mb = 256;
     cfg->max_collision_events = 200000;
     cfg->max_mesh_storage = 4LL << 30;
     cfg->max_client_mesh_storage = 1LL << 30;
+    cfg->max_frames_storage = 16LL << 30;
+    cfg->max_client_frames_storage = 4LL << 30;
+    cfg->max_collisions_storage = 4LL << 30;
+    cfg->max_client_collisions_storage = 1LL << 30;
+    cfg->retain_outputs_days = 0;
     cfg->connection_limit = 512;
     cfg->per_ip_limit = 64;
     cfg->connection_timeout_s = 15;
@@ -459,8 +484,28 @@ static int config_set(struct config *cfg, const char *key, const char *v,
     if (strcmp(key, "max-client-mesh-storage") == 0)
         return config_ll(&cfg->max_client_mesh_storage, key, v, 0, 1LL << 50,
                          err, errlen);
+    if (strcmp(key, "max-frames-storage") == 0)
+        return config_ll(&cfg->max_frames_storage, key, v, 0, 1LL << 50, err,
+                         errlen);
+    if (strcmp(key, "max-client-frames-storage") == 0)
+        return config_ll(&cfg->max_client_frames_storage, key, v, 0, 1LL << 50,
+                         err, errlen);
+    if (strcmp(key, "max-collisions-storage") == 0)
+        return config_ll(&cfg->max_collisions_storage, key, v, 0, 1LL << 50,
+                         err, errlen);
+    if (strcmp(key, "max-client-collisions-storage") == 0)
+        return config_ll(&cfg->max_client_collisions_storage, key, v, 0,
+                         1LL << 50, err, errlen);
+    if (strcmp(key, "retain-outputs") == 0)
+        return config_double(&cfg->retain_outputs_days, key, v, 0, 36500, err,
+                             errlen);
     if (strcmp(key, "max-queue") == 0)
         return config_ll(&cfg->max_queue, key, v, 1, 100000000, err, errlen);
+    /* at most the 64 MiB the mesh reader and the store take
+     * (MS_MESH_MAX_BYTES, STORE_MESH_MAX_BYTES) */
+    if (strcmp(key, "max-mesh-bytes") == 0)
+        return config_ll(&cfg->max_mesh_bytes, key, v, 1024, 64 * 1024 * 1024,
+                         err, errlen);
     if (strcmp(key, "max-body") == 0)
         return config_ll(&cfg->max_body, key, v, 1024, 64 * 1024 * 1024, err,
                          errlen);

@@ -82,6 +82,7 @@ static int http_valid_request_id(const char *s)
 struct http_conn {
     struct sockaddr_storage ss;     /* the client's address */
     struct conn_watch_entry *watch; /* its header deadline */
+    int counted;                    /* within its address's cap */
 };
 
 /* A streamed body (http_reply_stream) while MHD owns it. */
@@ -176,7 +177,8 @@ enum MHD_Result http_send(struct http_req *req)
 }
 
 /* Answer now with a problem (first call or last call). Answering on the
- * first call makes MHD close the connection, so only 413 does that. */
+ * first call makes MHD close the connection, so only 413 and the mesh
+ * uploads' 503 do that (neither body is wanted). */
 static enum MHD_Result http_fail(struct http_req *req, unsigned status,
                                  const char *type, const char *field,
                                  const char *detail)
@@ -342,6 +344,38 @@ static int http_framing_ambiguous(struct http_req *req)
 }
 
 /* The checks of the first call. MHD_YES to continue reading the body. */
+/* 413 body-too-large naming the cap of the request's route and its flag:
+ * from Content-Length before a byte of the body is read (the connection
+ * is closed), or once a chunked body passed it. */
+static enum MHD_Result http_too_big(struct http_req *req)
+{
+    char detail[160];
+
+    metrics_reject(METRICS_REJECT_BODY_TOO_LARGE);
+    snprintf(detail, sizeof detail,
+             "the body may have at most %lld bytes (--%s)", req->body_max,
+             req->body_flag);
+    return http_fail(req, MHD_HTTP_CONTENT_TOO_LARGE, "body-too-large", "body",
+                     detail);
+}
+
+/* Reserve this mesh upload's length (its Content-Length, else the cap)
+ * within the uploads' bound. 0, or -1 when it would pass it. */
+static int http_mesh_reserve(struct http_req *req)
+{
+    long long want =
+        req->body_declared >= 0 ? req->body_declared : req->body_max;
+    long long most = HTTP_MESH_INFLIGHT_FILES * req->body_max;
+    long long had = atomic_fetch_add(&req->h->mesh_inflight, want);
+
+    if (had + want > most) {
+        atomic_fetch_sub(&req->h->mesh_inflight, want);
+        return -1;
+    }
+    req->mesh_reserved = want;
+    return 0;
+}
+
 static enum MHD_Result http_first(struct http_req *req, const char *url)
 {
     struct app *app = req->h->app;
@@ -430,19 +464,26 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
                           "\"Authorization: Bearer <token>\"");
         }
     }
+    /* A mesh file has its own cap (docs/meshes.md#the-service): a lab's
+     * 200,000-triangle STL is 10 MB, a JSON body a few kB. */
+    if (route->flags & ROUTE_MESH_BODY) {
+        req->body_max = cfg->max_mesh_bytes;
+        req->body_flag = "max-mesh-bytes";
+    }
     cl = http_req_header(req, MHD_HTTP_HEADER_CONTENT_LENGTH);
     if (cl != NULL) {
         long long n = 0;
-        if (util_parse_long(cl, 0, INT64_MAX, &n) != 0 || n > cfg->max_body) {
-            char detail[128];
-            metrics_reject(METRICS_REJECT_BODY_TOO_LARGE);
-            snprintf(detail, sizeof detail,
-                     "the body may have at most %lld "
-                     "bytes",
-                     cfg->max_body);
-            return http_fail(req, MHD_HTTP_CONTENT_TOO_LARGE, "body-too-large",
-                             "body", detail);
-        }
+        if (util_parse_long(cl, 0, INT64_MAX, &n) != 0 || n > req->body_max)
+            return http_too_big(req);
+        req->body_declared = n;
+    }
+    if ((route->flags & ROUTE_MESH_BODY) && http_mesh_reserve(req) != 0) {
+        metrics_reject(METRICS_REJECT_UPLOADS_BUSY);
+        http_reply_header(req, "Retry-After", "5");
+        return http_fail(req, MHD_HTTP_SERVICE_UNAVAILABLE, "uploads-busy",
+                         "body",
+                         "other mesh files are being uploaded now (at most "
+                         "4 x --max-mesh-bytes at once); retry later");
     }
     if ((route->flags & ROUTE_JSON_BODY) &&
         !http_media_is_json(http_req_header(req, MHD_HTTP_HEADER_CONTENT_TYPE)))
@@ -478,19 +519,26 @@ static void http_client_addr(struct MHD_Connection *conn, char *buf, size_t len)
     snprintf(buf, len, "addr:%s", text);
 }
 
+/* Append a piece of the body. The buffer doubles as the body arrives, but
+ * never past the declared Content-Length (or the cap) + 1: a 64 MiB mesh
+ * is held once, in a buffer of its size (glibc's realloc of a block that
+ * large remaps its pages, it does not copy them). */
 static void http_append(struct http_req *req, const char *data, size_t n)
 {
-    const struct config *cfg = req->h->app->cfg;
-
-    if (req->too_big || n > (size_t)cfg->max_body - req->body_len) {
+    if (req->too_big || n > (size_t)req->body_max - req->body_len) {
         req->too_big = 1;
         return;
     }
     if (req->body_len + n + 1 > req->body_alloc) {
         size_t na = req->body_alloc ? req->body_alloc : 1024;
+        size_t most = (size_t)(req->body_declared >= 0 ? req->body_declared
+                                                       : req->body_max) +
+                      1;
         char *p;
         while (na < req->body_len + n + 1)
             na *= 2;
+        if (na > most && most >= req->body_len + n + 1)
+            na = most;
         p = realloc(req->body, na);
         if (p == NULL) {
             req->too_big = 1; /* answered 413; nothing better to do */
@@ -524,6 +572,9 @@ static enum MHD_Result http_on_request(void *cls, struct MHD_Connection *conn,
         req->begun = 1;
         req->h = h;
         req->conn = conn;
+        req->body_max = h->app->cfg->max_body;
+        req->body_flag = "max-body";
+        req->body_declared = -1;
         ci = MHD_get_connection_info(conn, MHD_CONNECTION_INFO_SOCKET_CONTEXT);
         if (ci != NULL && ci->socket_context != NULL)
             conn_watch_headers_done(
@@ -554,16 +605,8 @@ static enum MHD_Result http_on_request(void *cls, struct MHD_Connection *conn,
     }
     if (req->replied) /* decided on the first call */
         return req->sent ? MHD_YES : http_send(req);
-    if (req->too_big) {
-        char detail[128];
-        metrics_reject(METRICS_REJECT_BODY_TOO_LARGE);
-        snprintf(detail, sizeof detail,
-                 "the body may have at most %lld "
-                 "bytes",
-                 h->app->cfg->max_body);
-        return http_fail(req, MHD_HTTP_CONTENT_TOO_LARGE, "body-too-large",
-                         "body", detail);
-    }
+    if (req->too_big)
+        return http_too_big(req);
     req->match.route->handler(req);
     return http_send(req);
 }
@@ -642,6 +685,8 @@ static void http_on_completed(void *cls, struct MHD_Connection *conn,
                 req->path, req->status, dt * 1e3);
     if (req->stream != NULL && req->stream_free != NULL)
         req->stream_free(req->stream_ctx); /* replied, never sent */
+    if (req->mesh_reserved > 0)
+        atomic_fetch_sub(&h->mesh_inflight, req->mesh_reserved);
     free(req->body);
     free(req->resp);
     for (size_t i = 0; i < req->nheaders; i++) {
@@ -659,6 +704,10 @@ static size_t http_unescape(void *cls, struct MHD_Connection *c, char *s)
     (void)c;
     return router_unescape(s);
 }
+
+/* MHD_OPTION_EXTERNAL_LOGGER: fmt is libmicrohttpd's own printf format. */
+static void http_mhd_log(void *cls, const char *fmt, va_list ap)
+    __attribute__((format(printf, 2, 0)));
 
 static void http_mhd_log(void *cls, const char *fmt, va_list ap)
 {
@@ -717,12 +766,25 @@ static void http_on_connection(void *cls, struct MHD_Connection *conn,
                    ? sizeof(struct sockaddr_in6)
                    : sizeof(struct sockaddr_in));
         *socket_context = hc;
-        conn_limit_opened(h->limit, (struct sockaddr *)&hc->ss);
+        hc->counted = conn_limit_opened(h->limit, (struct sockaddr *)&hc->ss);
+        if (!hc->counted) {
+            /* Admitted by another HTTP thread's first look at the same
+             * instant as the one that filled the cap: refused now, before
+             * a byte of it is read (MHD closes it on its next poll). */
+            metrics_conn_refused();
+            if (fi != NULL)
+                shutdown(fi->connect_fd, SHUT_RDWR);
+            return;
+        }
+        metrics_conn_open(1);
         if (fi != NULL)
             hc->watch = conn_watch_add(h->watch, fi->connect_fd);
     } else if (toe == MHD_CONNECTION_NOTIFY_CLOSED && hc != NULL) {
-        conn_watch_remove(h->watch, hc->watch);
-        conn_limit_closed(h->limit, (struct sockaddr *)&hc->ss);
+        if (hc->counted) {
+            conn_watch_remove(h->watch, hc->watch);
+            conn_limit_closed(h->limit, (struct sockaddr *)&hc->ss);
+            metrics_conn_open(-1);
+        }
         free(hc);
         *socket_context = NULL;
     }
@@ -734,8 +796,17 @@ int http_start(struct app *app, int listen_fd, struct http **out, char *err,
     const struct config *cfg = app->cfg;
     struct http *h = calloc(1, sizeof *h);
     unsigned char rnd[4] = {0};
+    /* poll(), not epoll: with a thread pool, libmicrohttpd 0.9.75's
+     * MHD_quiesce_daemon() and each worker's MHD_epoll() both remove the
+     * listening socket from the worker's epoll set, unlocked, and the
+     * loser's epoll_ctl() answers ENOENT, on which MHD aborts the process
+     * ("Failed to remove listen FD from epoll set", seen at shutdown in
+     * CI). With poll() quiescing only signals each worker through its
+     * ITC, and the listening socket is simply no longer polled. For the
+     * few hundred connections of --connection-limit poll() costs nothing
+     * that shows. */
     unsigned flags =
-        MHD_USE_AUTO_INTERNAL_THREAD | MHD_USE_ITC | MHD_USE_ERROR_LOG;
+        MHD_USE_POLL_INTERNAL_THREAD | MHD_USE_ITC | MHD_USE_ERROR_LOG;
     struct MHD_OptionItem opts[16];
     size_t n = 0;
 

@@ -20,10 +20,12 @@ BASE = ["run", "--mill", "emax", "--speed", "800", "--media", "10",
         "--filling", "0.3", "--settle", "0.01", "--warmup", "0.01",
         "--measure", "0.02", "--json", "--no-progress"]
 fails = 0
+checks = 0  # a run that made no check fails (it tested nothing)
 
 
 def check(cond, what):
-    global fails
+    global fails, checks
+    checks += 1
     print(("ok   " if cond else "FAIL ") + what)
     if not cond:
         fails += 1
@@ -69,6 +71,12 @@ with tempfile.TemporaryDirectory() as tmp:
         r = json.loads(out)
         r.pop("performance")
         check(r == results["jar.obj"], "and gives the same result")
+    # the same --job with another file: refused, naming both ids (a
+    # Slurm node runs the spool's copy of the mesh its spec names)
+    rc, out, err = run(BASE + ["--job", job, "--mesh", files["jar.stl"]])
+    check(rc == 2 and "chamber.mesh" in err and sha in err
+          and len(err.strip().splitlines()) == 1,
+          "--job naming another mesh than --mesh: exit 2, " + err.strip())
     # the same --job without the file: the mesh is not known
     rc, out, err = run(BASE + ["--job", job])
     check(rc == 2 and "chamber.mesh" in err and "not known" in err
@@ -97,4 +105,6 @@ with tempfile.TemporaryDirectory() as tmp:
         check(rc == 2 and needle in err and len(err.strip().splitlines()) == 1
               and out == "", "%s: exit %d, %s" % (" ".join(args[-2:]), rc,
                                                   err.strip()))
-sys.exit(1 if fails else 0)
+if checks == 0:
+    print("FAIL the test made no check")
+sys.exit(1 if fails or checks == 0 else 0)

@@ -16,6 +16,17 @@ target_link_libraries(test_gap_compound PRIVATE millsim_core ms_check)
 add_test(NAME gap_compound COMMAND test_gap_compound)
 set_tests_properties(gap_compound PROPERTIES LABELS "gap;core" TIMEOUT 120)
 
+# test_gap_size: size distributions (issue 22) on the synthetic simulator
+# with a synthetic stressing-energy spectrum and core/grind's kinetics.
+add_executable(test_gap_size test_gap_size.c)
+target_include_directories(test_gap_size PRIVATE
+  ${CMAKE_CURRENT_SOURCE_DIR} ${MS_CORE_PRIVATE_INCLUDES})
+target_link_libraries(test_gap_size PRIVATE millsim_core ms_check)
+add_test(NAME gap_size COMMAND test_gap_size)
+# ~32 s of CPU; TIMEOUT is a liveness bound (229 s measured beside other
+# helpers' DEM work on 2 cores).
+set_tests_properties(gap_size PROPERTIES LABELS "gap;core" TIMEOUT 600)
+
 # test_gap_json: the JSON of issue 14 (options, report, next experiments).
 add_executable(test_gap_json test_gap_json.c)
 target_include_directories(test_gap_json PRIVATE
@@ -122,6 +133,17 @@ if(TARGET millsim AND NOT MS_SANITIZE)
                        TIMEOUT 1200 ENVIRONMENT
                        "XDG_CACHE_HOME=${CMAKE_CURRENT_BINARY_DIR}/e2e-cache")
 endif()
+# Size distributions through the commands (issue 22): millsim grind makes
+# the lab's data, millsim diagnose names a hidden sizing offset. 20 short
+# DEM runs (~20 s on a loaded machine), the grind runs read from the cache.
+if(TARGET millsim AND NOT MS_SANITIZE)
+  add_test(NAME gap_cli_size
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_size.sh
+                   $<TARGET_FILE:millsim> ${CMAKE_CURRENT_BINARY_DIR}/size)
+  set_tests_properties(gap_cli_size PROPERTIES LABELS "gap;cli" TIMEOUT 600
+                       ENVIRONMENT
+                       "XDG_CACHE_HOME=${CMAKE_CURRENT_BINARY_DIR}/size-cache")
+endif()
 # Issue 14 through the commands: two hidden effects named, the cache
 # (a warm cache gives the report byte for byte, cached results equal
 # serial runs, a killed run leaves whole entries) and the next experiments
@@ -170,6 +192,10 @@ if(TARGET millsim)
   ms_gap_cli_bad(bad_series "measurements\\[0\\]\\.series\\.t_s\\[2\\]: expected")
   ms_gap_cli_bad(bad_observable
                  "measurements\\[0\\]\\.observable: expected one of")
+  # Size observables (issue 22): the field named through the command.
+  ms_gap_cli_bad(bad_psd "measurements\\[0\\]\\.passing: has 2 entries")
+  ms_gap_cli_bad(bad_x50
+                 "measurements\\[0\\]\\.observable: x50_um needs the set's powder")
 endif()
 
 # core/gap/stats.c (chi-square survival, incomplete gamma, weighted least

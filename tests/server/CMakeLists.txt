@@ -10,17 +10,23 @@ add_test(NAME server_slurm_unit COMMAND test_server_slurm_unit)
 add_executable(test_server_job_retry test_job_retry.c)
 target_link_libraries(test_server_job_retry PRIVATE millsim_exec ms_check)
 add_test(NAME server_job_retry COMMAND test_server_job_retry)
+# The per-address connection cap, exact under concurrent accepts.
+add_executable(test_server_conn_limit test_conn_limit.c)
+target_link_libraries(test_server_conn_limit PRIVATE millsim_http ms_check)
+add_test(NAME server_conn_limit COMMAND test_server_conn_limit)
 
 find_program(MS_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT MS_PYTHON3)
   find_program(MS_PYTHON3 NAMES python3)
 endif()
 
-set(MS_SERVER_TESTS server_store server_slurm_unit server_job_retry)
+set(MS_SERVER_TESTS server_store server_slurm_unit server_job_retry
+    server_conn_limit)
 if(MS_PYTHON3)
   foreach(t api bad_requests crash concurrency models gap busy diagnoses
             dashboard_api lock cost diskfull_writes edges threads cancel plans
-            migrate harden backup quotas mesh_jobs)
+            migrate harden backup quotas mesh_jobs outputs mesh_upload
+            mesh_transfer gap_size)
     add_test(NAME server_${t}
              COMMAND ${MS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_${t}.py
                      $<TARGET_FILE:millsimd>)
@@ -138,6 +144,8 @@ if(MS_PYTHON3)
                        server_dashboard_api PROPERTIES TIMEOUT 90)
   set_tests_properties(server_models server_diagnoses PROPERTIES TIMEOUT 180)
   set_tests_properties(server_gap PROPERTIES TIMEOUT 300)
+  # Size distributions (issue 22): 4 short runs, then POST /v1/grinding.
+  set_tests_properties(server_gap_size PROPERTIES TIMEOUT 300)
   # POST /v1/plans (issue 14): test_gap.py's set and lab, 18 short runs.
   set_tests_properties(server_plans PROPERTIES TIMEOUT 300)
   # The DEM is ~3x slower under sanitizers; the tests pick smaller work.
@@ -147,6 +155,7 @@ if(MS_PYTHON3)
                          server_diagnoses server_lock server_cost
                          server_diskfull server_diskfull_writes
                          server_edges server_threads server_cancel
+                         server_mesh_upload
                          PROPERTIES ENVIRONMENT MS_SANITIZED=1)
   endif()
   # ThreadSanitizer runs the DEM ~10x slower still, and needs tsan.supp
@@ -158,6 +167,7 @@ if(MS_PYTHON3)
                          server_dashboard_api
                          server_lock server_cost server_diskfull
                          server_diskfull_writes server_edges server_threads
+                         server_outputs
                          PROPERTIES TIMEOUT 900 ENVIRONMENT
       "MS_SANITIZED=1;TSAN_OPTIONS=halt_on_error=1 second_deadlock_stack=1 suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp")
   endif()
@@ -168,9 +178,9 @@ set_tests_properties(${MS_SERVER_TESTS} PROPERTIES LABELS server)
 # (the DEM under TSan is 10-30x slower) — the store's unit test,
 # concurrent submissions, every thread at once with cancels and a
 # shutdown, two daemons on one file, connection limits and pooled
-# connections.
+# connections, the retention sweeper's thread beside the workers.
 if(MS_PYTHON3 AND MS_SANITIZE MATCHES "thread")
-  set_property(TEST server_store server_concurrency server_threads
-               server_lock server_edges
+  set_property(TEST server_store server_conn_limit server_concurrency
+               server_threads server_lock server_edges server_outputs
                APPEND PROPERTY LABELS tsan)
 endif()

@@ -255,6 +255,7 @@ struct ms_result {
         uint64_t steps;
         double particle_steps_per_s;
         int threads;
+        int simd; /* the pair law path used: MS_SIMD_SCALAR or _AVX2 */
     } performance;
     double measured_s; /* length of the measurement window */
     int batches;       /* number of batches for the standard errors */
@@ -388,8 +389,40 @@ struct ms_sink {
     void *ctx;
 };
 
+/*
+ * Threads of a run. ms_run_opts.threads > 0 is what the user asked for;
+ * MS_THREADS_AUTO chooses from the charge: one thread below
+ * MS_THREADS_MIN_MEDIA media (where a second one does not pay: measured,
+ * docs/validation.md#threads), above it one per MS_THREADS_MIN_MEDIA / 2
+ * media up to the cores this process may use. The count is the engine's
+ * block count, so it fixes the result (same seed, same count, same
+ * result); how many threads actually share the blocks is chosen while it
+ * runs (one when a second does not pay), and changes no result. A count
+ * above the idle cores at the start of the run adds the warning
+ * threads_oversubscribed to the result.
+ */
+#define MS_THREADS_AUTO      (-1)
+#define MS_THREADS_MIN_MEDIA 2000
+
+/* The count MS_THREADS_AUTO resolves to for a charge of media_count. */
+int ms_threads_auto(int media_count);
+
+/* The path of the media–media pair law (docs/validation.md, "The
+ * vectorised pair law"): both give the same result bit for bit, only the
+ * speed differs. AUTO: the environment's MILLSIM_SIMD (avx2 | scalar),
+ * else scalar (the AVX2 path is not yet faster). AVX2 needs a CPU with
+ * it. */
+enum ms_simd { MS_SIMD_AUTO = 0, MS_SIMD_SCALAR = 1, MS_SIMD_AVX2 = 2 };
+
+/* 1 if a run asking for path simd (MS_SIMD_SCALAR or MS_SIMD_AVX2) gets
+ * it on this machine, else 0 (AVX2: the CPU and the build have it). */
+int ms_simd_available(int simd);
+
 struct ms_run_opts {
-    int threads;             /* OpenMP threads for the force loop; <=0: 1 */
+    int threads; /* worker threads (blocks) of the force loop; 0 or less
+                    than -1: 1; MS_THREADS_AUTO: ms_threads_auto */
+    int simd;    /* enum ms_simd; AVX2 falls back to scalar on
+                    a CPU without it */
     ms_progress_fn progress; /* may be NULL */
     void *progress_ctx;
     double progress_interval_s;  /* wall-clock seconds between calls;
