@@ -513,6 +513,7 @@ struct gap_xcand {
                                   * series: sigma_rel is sigma_c (K) */
     int sigma_assumed;           /* 1: an instrument default */
     double duration_s;           /* series; NAN otherwise */
+    double t_s;                  /* size: the grinding time; NAN otherwise */
 };
 
 /*
@@ -534,5 +535,26 @@ struct gap_xprob {
  * MS_OK. gap_xprob_free() in both cases. */
 ms_err gap_xprob_make(const struct gap_work *w, struct gap_xprob *x);
 void gap_xprob_free(struct gap_xprob *x);
+
+/* ------------- the material as nuisance parameters (gap_next_mat.c) */
+
+#define GAP_MAT_NP 2 /* ln f_mat, ln x W_m,min */
+
+/* 1 when the separation of a and b refits the material: it was fitted
+ * (report material 2) and a or b acts on size data. */
+int gap_mat_active(const struct gap_work *w, const struct gap_combo *a,
+                   const struct gap_combo *b);
+
+/* Refit the material in ps->powder.breakage under state s to the rows of
+ * measurements 0..n) of cx (whose set is ps), Gauss-Newton in ln; returns
+ * the size rows' chi^2 at the end. */
+double gap_mat_refit(const struct gap_ctx *cx, struct gap_set *ps,
+                     const struct gap_state *s, size_t n);
+
+/* The derivatives of the m rows of measurement i under s with respect to
+ * (ln f_mat, ln x W_m,min) into gm (m x GAP_MAT_NP, row-major; zero for a
+ * measurement that is not a size one). Returns m. */
+size_t gap_mat_cols(const struct gap_ctx *cx, struct gap_set *ps,
+                    const struct gap_state *s, size_t i, size_t m, double *gm);
 
 #endif /* MILLSIM_GAP_INT_H */

@@ -98,6 +98,7 @@
 
 #define ROWS_MAX (2 * GAP_SERIES_MAX + 2)
 #define NP       GAP_COMBO_PARAMS
+#define NK       (NP + GAP_MAT_NP) /* B's columns and the material's */
 
 /* ------------------------------------------------------ separation */
 
@@ -191,7 +192,9 @@ double gap_separation(const struct gap_ctx *c, const struct gap_cond *conds,
     for (size_t i = 0; i < set->n; i++) {
         const struct gap_cond *cd = &conds[c->mc[i]];
         pseudo_one(set, &pseudo.m[i], cd, &s, pred);
-        if (kind != GAP_RUN_BASE) {
+        /* the re-runs bring no spectra: no noise share on size rows */
+        if (kind != GAP_RUN_BASE &&
+            !gap_observable_is_size(set->m[i].observable)) {
             struct gap_mres r;
             gap_meas_resid(c, i, &neutral, c->z, &r);
             noise += rerun_noise(cd, kind,
@@ -215,9 +218,11 @@ double gap_separation(const struct gap_ctx *c, const struct gap_cond *conds,
 /* B fitted to A's pseudo-data on the set, linearised for the candidates
  * (file top). */
 struct dir {
-    int k;     /* B's parameters */
-    double s0; /* exact separation over the set */
-    double info[NP * NP];
+    int k;         /* columns: B's parameters, then km of the material */
+    int km;        /* GAP_MAT_NP when the material is refitted, else 0 */
+    double s0;     /* exact separation over the set */
+    double b0[NK]; /* the set's G^T z (the material's columns only) */
+    double info[NK * NK];
     double *a, *b, *h, *noise; /* per candidate: z^T z, G^T z, G^T G */
 };
 
@@ -229,24 +234,35 @@ static void dir_free(struct dir *d)
     free(d->noise);
 }
 
-/* Accumulate the rows of measurement i of *cx at p into (a, b, h). */
-static void rows_into(const struct gap_ctx *cx, const struct gap_combo *k,
-                      const struct gap_cbounds *cb, const double *p, size_t i,
-                      double *a, double *b, double *h)
+/* Accumulate the rows of measurement i of *cx at p into (a, b, h): B's
+ * columns, then km of the material (gap_next_mat.c; ps is cx's set). */
+static void rows_into(const struct gap_ctx *cx, struct gap_set *ps,
+                      const struct gap_combo *k, const struct gap_cbounds *cb,
+                      const double *p, int km, size_t i, double *a, double *b,
+                      double *h)
 {
-    double z[ROWS_MAX], g[ROWS_MAX * NP];
+    double z[ROWS_MAX], g[ROWS_MAX * NP], gm[ROWS_MAX * GAP_MAT_NP];
+    double row[NK];
     size_t m = gap_combo_rows(cx, k, cb, p, i, z, g);
-    int n = cb->n;
+    int n = cb->n, kk = n + km;
 
+    if (km) {
+        struct gap_state s;
+        gap_combo_state(k, p, &s);
+        gap_mat_cols(cx, ps, &s, i, m, gm);
+    }
     for (size_t q = 0; q < m; q++) {
+        for (int r = 0; r < n; r++)
+            row[r] = g[q * (size_t)n + (size_t)r];
+        for (int r = 0; r < km; r++)
+            row[n + r] = gm[q * GAP_MAT_NP + (size_t)r];
         if (a)
             *a += z[q] * z[q];
-        for (int r = 0; r < n; r++) {
+        for (int r = 0; r < kk; r++) {
             if (b)
-                b[r] += g[q * (size_t)n + (size_t)r] * z[q];
-            for (int s = 0; s < n; s++)
-                h[r * n + s] +=
-                    g[q * (size_t)n + (size_t)r] * g[q * (size_t)n + (size_t)s];
+                b[r] += row[r] * z[q];
+            for (int s = 0; s < kk; s++)
+                h[r * kk + s] += row[r] * row[s];
         }
     }
 }
@@ -267,8 +283,8 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
     memset(d, 0, sizeof *d);
     ps.m = malloc(nt * sizeof *ps.m);
     d->a = calloc(ncand + 1, sizeof *d->a);
-    d->b = calloc((ncand + 1) * NP, sizeof *d->b);
-    d->h = calloc((ncand + 1) * NP * NP, sizeof *d->h);
+    d->b = calloc((ncand + 1) * NK, sizeof *d->b);
+    d->h = calloc((ncand + 1) * NK * NK, sizeof *d->h);
     d->noise = calloc(ncand + 1, sizeof *d->noise);
     if (!ps.m || !mask || !d->a || !d->b || !d->h || !d->noise)
         goto out;
@@ -286,6 +302,10 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
             const struct gap_xcand *xc = &x->cand[i - ns];
             if (m->observable == GAP_OBS_TEMPERATURE)
                 m->sigma_c = xc->sigma_rel;
+            else if (m->observable == GAP_OBS_PSD)
+                for (size_t k = 0; k < m->n_sizes; k++)
+                    m->sigma_passing[k] =
+                        fmax(xc->sigma_rel * m->passing[k], xc->sigma_abs);
             else
                 m->sigma = hypot(xc->sigma_rel * m->value, xc->sigma_abs);
         }
@@ -298,11 +318,22 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
     gap_combo_bounds(w->set, w->conds, x->nc_plan, B, &cb);
     memset(mask, 1, ns);
     gap_combo_fit(&cx, B, &cb, mask, NULL, &fit);
-    d->k = cb.n;
+    d->km = gap_mat_active(w, A, B) ? GAP_MAT_NP : 0;
+    for (int round = 0; d->km && round < 2; round++) {
+        /* B refits the material as well (gap_next_mat.c), alternately */
+        struct gap_state sb;
+        double p0[NP];
+        memcpy(p0, fit.p, sizeof p0);
+        gap_combo_state(B, fit.p, &sb);
+        gap_mat_refit(&cx, &ps, &sb, ns);
+        gap_combo_fit(&cx, B, &cb, mask, p0, &fit);
+    }
+    d->k = cb.n + d->km;
     d->s0 = fit.chi2;
     for (size_t i = 0; i < nt; i++) {
         double nz = 0.0;
-        if (kind != GAP_RUN_BASE) {
+        if (kind != GAP_RUN_BASE &&
+            !gap_observable_is_size(ps.m[i].observable)) {
             struct gap_mres r;
             const struct gap_ctx *c0 = i < ns ? &w->c : &cx;
             gap_meas_resid(c0, i, &neutral, w->c.z, &r);
@@ -311,14 +342,17 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
                              r.sigma_log);
         }
         if (i < ns) {
+            double b0[NK] = {0.0};
             d->s0 -= nz;
-            rows_into(&cx, B, &cb, fit.p, i, NULL, NULL, d->info);
+            rows_into(&cx, &ps, B, &cb, fit.p, d->km, i, NULL, b0, d->info);
+            for (int r = cb.n; r < d->k; r++)
+                d->b0[r] += b0[r];
             continue;
         }
         size_t j = i - ns;
         d->noise[j] = nz;
-        rows_into(&cx, B, &cb, fit.p, i, &d->a[j], &d->b[j * NP],
-                  &d->h[j * NP * NP]);
+        rows_into(&cx, &ps, B, &cb, fit.p, d->km, i, &d->a[j], &d->b[j * NK],
+                  &d->h[j * NK * NK]);
     }
     err = MS_OK;
 out:
@@ -327,36 +361,47 @@ out:
     return err;
 }
 
-/* dS of the candidates sel[0..n) (file top). */
+/* b^T m^-1 b of the k x k information m (regularised: an undetermined
+ * parameter adds nothing). */
+static double quad_form(int k, const double *m0, const double *b)
+{
+    double m[NK * NK], inv[NK * NK], top = 0.0, q = 0.0;
+
+    memcpy(m, m0, (size_t)(k * k) * sizeof *m);
+    for (int r = 0; r < k; r++)
+        top = fmax(top, m[r * k + r]);
+    for (int r = 0; r < k; r++)
+        m[r * k + r] += 1e-9 * (1.0 + top);
+    if (k > 0 && stats_sym_inverse((size_t)k, m, inv) == 0)
+        for (int r = 0; r < k; r++)
+            for (int s = 0; s < k; s++)
+                q += b[r] * inv[r * k + s] * b[s];
+    return q;
+}
+
+/* dS of the candidates sel[0..n) (file top): with b0 the set's own
+ * gradient (zero but for the material's columns), dS = a_M
+ * - (b0 + b_M)^T (I_0 + H_M)^-1 (b0 + b_M) + b0^T I_0^-1 b0. */
 static double dir_gain(const struct dir *d, const int *sel, int n)
 {
     int k = d->k;
-    double a = 0.0, nz = 0.0, b[NP] = {0.0}, m[NP * NP], inv[NP * NP];
-    double top = 0.0;
+    double a = 0.0, nz = 0.0, b[NK], m[NK * NK];
 
+    if (n == 0)
+        return 0.0;
     memcpy(m, d->info, sizeof m);
+    memcpy(b, d->b0, sizeof b);
     for (int t = 0; t < n; t++) {
         size_t j = (size_t)sel[t];
         a += d->a[j];
         nz += d->noise[j];
         for (int r = 0; r < k; r++) {
-            b[r] += d->b[j * NP + (size_t)r];
+            b[r] += d->b[j * NK + (size_t)r];
             for (int s = 0; s < k; s++)
-                m[r * k + s] += d->h[j * NP * NP + (size_t)(r * k + s)];
+                m[r * k + s] += d->h[j * NK * NK + (size_t)(r * k + s)];
         }
     }
-    if (n == 0)
-        return 0.0;
-    for (int r = 0; r < k; r++)
-        top = fmax(top, m[r * k + r]);
-    for (int r = 0; r < k; r++)
-        m[r * k + r] += 1e-9 * (1.0 + top); /* an undetermined parameter */
-    double q = 0.0;
-    if (k > 0 && stats_sym_inverse((size_t)k, m, inv) == 0)
-        for (int r = 0; r < k; r++)
-            for (int s = 0; s < k; s++)
-                q += b[r] * inv[r * k + s] * b[s];
-    return a - q - nz;
+    return a - quad_form(k, m, b) + quad_form(k, d->info, d->b0) - nz;
 }
 
 /* ------------------------------------------------------- questions */
@@ -748,6 +793,9 @@ static void write_items(const struct search *s, const int *sel, int n,
         it->spec = m->spec;
         it->chambers = m->chambers;
         it->duration_s = xc->duration_s;
+        it->t_s = xc->t_s;
+        it->n_sizes = m->observable == GAP_OBS_PSD ? m->n_sizes : 0;
+        memcpy(it->sizes_um, m->sizes_um, sizeof it->sizes_um);
         it->sigma = xc->sigma_rel;
         it->sigma_abs = xc->sigma_abs;
         it->sigma_assumed = xc->sigma_assumed;

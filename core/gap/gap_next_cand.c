@@ -14,6 +14,16 @@
  * series), so that a longer curve that bends towards its plateau can be
  * proposed beside one the set has.
  *
+ * Size candidates (a set with size data): the set's size observable (psd
+ * when it has one, read at the sizes of its first psd; else x50_um) at
+ * every plan condition whose baseline DEM gives kinetics (gap_size.c: all
+ * of them, so also another media size, speed or filling the set measured
+ * power at only), at each of the set's grinding times, at half its
+ * shortest and at twice its longest, where the set has none; a new
+ * condition gets none (its spectra need its DEM runs). Their sigma: the
+ * median relative sigma of the set's size data of that kind (psd: over
+ * passings >= 0.1, the least sigma of a passing as the floor).
+ *
  * Uncertainties are the set's own: the relative sigma (sigma_c for a
  * series) of the set's measurement of that observable at that condition,
  * else the median over the set's measurements of that observable; only an
@@ -48,6 +58,7 @@
 #define SERIES_STEP_S  60.0 /* one reading a minute */
 #define SERIES_DEF_S   1800.0
 #define TREND_COLS_MAX 5
+#define SIZE_TIMES_MAX (GRIND_MAX_TIMES + 2)
 
 /* --------------------------------------------------- noise levels */
 
@@ -345,6 +356,86 @@ static int trend_cond(const struct gap_work *w, const struct family *f,
     return 0;
 }
 
+/* ----------------------------------------------- size candidates */
+
+struct size_tpl {
+    enum gap_observable o;
+    const struct gap_measurement *m; /* psd: the sizes */
+    int nt;
+    double t[SIZE_TIMES_MAX];
+    double rel, abs;
+};
+
+/* The size candidates' template of the set (file top); 0 without size
+ * data or powder. */
+static int size_template(const struct gap_set *set, struct size_tpl *tp)
+{
+    double *v = malloc((set->n * GAP_PSD_MAX + 1) * sizeof *v);
+    size_t k = 0;
+
+    memset(tp, 0, sizeof *tp);
+    tp->abs = INFINITY;
+    if (v == NULL || !set->has_powder || !gap_set_has_size(set)) {
+        free(v);
+        return 0;
+    }
+    tp->o = GAP_OBS_X50;
+    for (size_t i = 0; i < set->n; i++)
+        if (set->m[i].observable == GAP_OBS_PSD) {
+            tp->o = GAP_OBS_PSD;
+            tp->m = tp->m ? tp->m : &set->m[i];
+        }
+    for (size_t i = 0; i < set->n; i++) {
+        const struct gap_measurement *m = &set->m[i];
+        if (m->observable != tp->o)
+            continue;
+        int j = 0;
+        while (j < tp->nt && tp->t[j] != m->t_grind_s)
+            j++;
+        if (j == tp->nt && tp->nt < GRIND_MAX_TIMES)
+            tp->t[tp->nt++] = m->t_grind_s;
+        if (tp->o == GAP_OBS_X50) {
+            v[k++] = m->sigma / m->value;
+            continue;
+        }
+        for (size_t q = 0; q < m->n_sizes; q++) {
+            tp->abs = fmin(tp->abs, m->sigma_passing[q]);
+            if (m->passing[q] >= 0.1 && k < set->n * GAP_PSD_MAX)
+                v[k++] = m->sigma_passing[q] / m->passing[q];
+        }
+    }
+    qsort(tp->t, (size_t)tp->nt, sizeof *tp->t, cmp_double);
+    if (tp->nt > 0) {
+        double lo = tp->t[0], hi = tp->t[tp->nt - 1];
+        if (lo > 0.0)
+            tp->t[tp->nt++] = 0.5 * lo;
+        tp->t[tp->nt++] = 2.0 * hi;
+        qsort(tp->t, (size_t)tp->nt, sizeof *tp->t, cmp_double);
+    }
+    if (k > 0) {
+        qsort(v, k, sizeof *v, cmp_double);
+        tp->rel = k % 2 ? v[k / 2] : 0.5 * (v[k / 2 - 1] + v[k / 2]);
+    }
+    if (!isfinite(tp->abs) || tp->o == GAP_OBS_X50)
+        tp->abs = 0.0;
+    free(v);
+    return k > 0 && tp->rel > 0.0;
+}
+
+/* 1 when the set has a size measurement of o at plan condition c with
+ * these chambers after t. */
+static int set_has_size(const struct gap_work *w, enum gap_observable o,
+                        size_t c, int chambers, double t)
+{
+    for (size_t i = 0; i < w->n; i++) {
+        const struct gap_measurement *m = &w->set->m[i];
+        if (m->observable == o && w->plan->meas_condition[i] == c &&
+            m->chambers == chambers && fabs(m->t_grind_s - t) < 1e-9)
+            return 1;
+    }
+    return 0;
+}
+
 /* ------------------------------------------------------ candidates */
 
 /* Distinct sorted values of one of n, d, phi over the family. */
@@ -514,7 +605,10 @@ ms_err gap_xprob_make(const struct gap_work *w, struct gap_xprob *x)
     static const enum gap_observable obs[5] = {
         GAP_OBS_POWER, GAP_OBS_POWER_HEAT, GAP_OBS_TEMPERATURE,
         GAP_OBS_TEMPERATURE, GAP_OBS_COLLISION_FREQ};
-    size_t ncp = w->plan->n_conditions, cap = (ncp + GAP_XNEW_MAX) * 5;
+    struct size_tpl tp;
+    int has_size = size_template(w->set, &tp);
+    size_t ncp = w->plan->n_conditions,
+           cap = (ncp + GAP_XNEW_MAX) * 5 + ncp * (size_t)tp.nt;
     struct ms_spec specs[GAP_XNEW_MAX];
     int chambers = mode_chambers(w->set);
     double dur, step;
@@ -560,9 +654,31 @@ ms_err gap_xprob_make(const struct gap_work *w, struct gap_xprob *x)
             xc->observable = o;
             xc->duration_s =
                 o == GAP_OBS_TEMPERATURE ? (longer ? 2.0 * dur : dur) : NAN;
+            xc->t_s = NAN;
             noise_of(w, o, c < ncp ? c : SIZE_MAX, chambers, xc);
             cand_measurement(w->set, o, s, chambers, xc->duration_s, step, j,
                              &x->set.m[i]);
+            x->mc[i] = c;
+        }
+        for (int k = 0;
+             has_size && c < ncp && w->conds[c].has_mill && k < tp.nt; k++) {
+            if (set_has_size(w, tp.o, c, chambers, tp.t[k]))
+                continue;
+            size_t j = x->n_cand++, i = w->n + j;
+            struct gap_xcand *xc = &x->cand[j];
+            struct gap_measurement *m = &x->set.m[i];
+            xc->observable = tp.o;
+            xc->duration_s = NAN;
+            xc->t_s = tp.t[k];
+            xc->sigma_rel = tp.rel;
+            xc->sigma_abs = tp.abs;
+            cand_measurement(w->set, tp.o, s, chambers, NAN, step, j, m);
+            m->t_grind_s = tp.t[k];
+            if (tp.o == GAP_OBS_PSD) {
+                m->n_sizes = tp.m->n_sizes;
+                memcpy(m->sizes_um, tp.m->sizes_um,
+                       m->n_sizes * sizeof *m->sizes_um);
+            }
             x->mc[i] = c;
         }
     }

@@ -47,7 +47,8 @@
 #include "millsim/grind/grind_fit.h"
 
 /* The cache of a condition: the kinetics at all its grinding times for
- * the last SIZE_CACHE_N (active_factor, x_lim_um) pairs, round robin. A
+ * the last SIZE_CACHE_N (active_factor, x_lim_um, cushion, material)
+ * keys, round robin (the next-experiment search refits the material). A
  * fit moves those two only for the capture and limit candidates; every
  * other candidate, and sizing_offset, reads the same entry. */
 #define SIZE_CACHE_N 8
@@ -55,6 +56,7 @@
 struct size_entry {
     int used, ok;
     double active, xlim, cushion;
+    double f_mat, x_wmin; /* the material it ran with */
     struct grind_report rep;
 };
 
@@ -95,6 +97,11 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
 
     if (need == NULL)
         return MS_ENOMEM;
+    /* 1: a condition with size data; 2: any other of a set with size
+     * data, where the next-experiment search may propose some
+     * (gap_next_cand.c): its kinetics are optional. */
+    for (size_t i = 0; i < nc && gap_set_has_size(set); i++)
+        need[i] = 2;
     for (size_t i = 0; i < set->n; i++)
         if (gap_observable_is_size(set->m[i].observable))
             need[plan->meas_condition[i]] = 1;
@@ -107,6 +114,8 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
         if (run->kind != GAP_RUN_BASE || !need[run->condition])
             continue;
         if (grind_mill_from_dem(&run->spec, &res[r], &m, sub, sizeof sub)) {
+            if (need[run->condition] == 2)
+                continue;
             snprintf(msg, msglen, "run %zu: %s (size measurements need it)", r,
                      sub);
             err = MS_EINVAL;
@@ -207,7 +216,9 @@ static int cached(const struct gap_set *set, const struct gap_cond *cd,
         return -1;
     for (j = 0; j < SIZE_CACHE_N; j++)
         if (c->e[j].used && c->e[j].active == s->active_factor &&
-            c->e[j].xlim == s->x_lim_um && c->e[j].cushion == s->cushion_um)
+            c->e[j].xlim == s->x_lim_um && c->e[j].cushion == s->cushion_um &&
+            c->e[j].f_mat == set->powder.breakage.f_mat_kg_per_j_m &&
+            c->e[j].x_wmin == set->powder.breakage.x_wmin_j_m_per_kg)
             break;
     if (j == SIZE_CACHE_N) {
         struct size_entry *e = &c->e[c->next];
@@ -217,6 +228,8 @@ static int cached(const struct gap_set *set, const struct gap_cond *cd,
         e->active = s->active_factor;
         e->xlim = s->x_lim_um;
         e->cushion = s->cushion_um;
+        e->f_mat = set->powder.breakage.f_mat_kg_per_j_m;
+        e->x_wmin = set->powder.breakage.x_wmin_j_m_per_kg;
         e->ok =
             grind_run_adjusted(&set->powder, &cd->mill, &adj, c->t, c->ntimes,
                                NAN, &e->rep, msg, sizeof msg) == 0;

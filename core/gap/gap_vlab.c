@@ -566,7 +566,7 @@ ms_err gap_vlab_design_next(const struct gap_next *next, struct gap_set *out,
         m->chambers = it->chambers;
         m->observable = it->observable;
         snprintf(m->id, sizeof m->id, "x%02d-%c-n%.0f-d%.0f-f%.2g", k + 1,
-                 "pqtc"[it->observable], it -> spec.speed_rpm,
+                 "pqtcxs"[it->observable], it -> spec.speed_rpm,
                  it->spec.media_diameter_mm, it->spec.filling_ratio);
         m->ambient_c = 20.0;
         m->start_c = 20.0;
@@ -577,6 +577,19 @@ ms_err gap_vlab_design_next(const struct gap_next *next, struct gap_set *out,
                 m->t_s[i] = 60.0 * (double)i;
                 m->temperature_c[i] = 20.0;
             }
+        }
+        if (gap_observable_is_size(it->observable)) {
+            /* a size measurement after t_s (filled by gap_vlab_fill_truth) */
+            m->t_grind_s = it->t_s;
+            m->value = m->sigma = 1.0;
+            m->n_sizes = it->n_sizes;
+            for (size_t j = 0; j < it->n_sizes; j++) {
+                m->sizes_um[j] = it->sizes_um[j];
+                m->sigma_passing[j] = 0.02;
+            }
+            snprintf(m->id, sizeof m->id, "x%02d-%c-n%.0f-d%.0f-t%.0f", k + 1,
+                     "pqtcxs"[it->observable], it -> spec.speed_rpm,
+                     it->spec.media_diameter_mm, it->t_s);
         }
     }
     return MS_OK;

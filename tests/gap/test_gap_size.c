@@ -68,7 +68,21 @@ static const double sizes_um[] = {2, 5, 10, 20, 40, 70, 100, 150, 200, 300};
 
 static const double f_mat = 0.02, x_wmin = 2.0e-3;
 
+/* The fixture of the next-experiment case: a material 25 times as easy to
+ * break, ground 25 times as short, so that the coarse feed's breakage
+ * probability saturates at the fastest conditions (test_next_settles). */
+#define FAST_K 25.0
+static const double fast_times_s[3] = {60.0 / FAST_K, 300.0 / FAST_K,
+                                       1200.0 / FAST_K};
+
+static void powder_fm(struct grind_powder *p, int given, double fm);
+
 static void powder(struct grind_powder *p, int given)
+{
+    powder_fm(p, given, f_mat);
+}
+
+static void powder_fm(struct grind_powder *p, int given, double fm)
 {
     grind_powder_init(p);
     p->mass_g = 5.0;
@@ -83,7 +97,7 @@ static void powder(struct grind_powder *p, int given)
     p->feed_passing[2] = 1.0;
     p->min_size_um = 0.5;
     p->breakage.model = GRIND_VOGEL_PEUKERT;
-    p->breakage.f_mat_kg_per_j_m = given ? f_mat : NAN;
+    p->breakage.f_mat_kg_per_j_m = given ? fm : NAN;
     p->breakage.x_wmin_j_m_per_kg = given ? x_wmin : NAN;
 }
 
@@ -120,6 +134,48 @@ static void make_set_keep(const char *mill, const struct gap_truth *t,
     }
 }
 
+/* A set of the mill's whole design: power at every condition, psd (3
+ * times) at the conditions of its lower speeds only (below the middle of
+ * its range), the fast material fitted; truth *t hidden. The faster
+ * conditions' stressing energies are what the size data lack. */
+static void make_mixed_set(const char *mill, const struct gap_truth *t,
+                           uint64_t seed, struct gap_set *set)
+{
+    char msg[256] = "";
+    struct grind_powder pw;
+    struct gap_plan plan;
+    struct gap_vlab_noise nz;
+    double nmin = INFINITY, nmax = -INFINITY;
+    size_t k = 0;
+
+    CHECK(gap_vlab_design_mill(set, mill, 1u << GAP_OBS_POWER, &short_time, msg,
+                               sizeof msg) == MS_OK);
+    powder_fm(&pw, 1, FAST_K * f_mat);
+    CHECK(gap_vlab_add_psd(set, &pw, fast_times_s, 3, sizes_um, NSIZES, 1, msg,
+                           sizeof msg) == MS_OK);
+    for (size_t i = 0; i < set->n; i++) {
+        nmin = fmin(nmin, set->m[i].spec.speed_rpm);
+        nmax = fmax(nmax, set->m[i].spec.speed_rpm);
+    }
+    for (size_t i = 0; i < set->n; i++)
+        if (set->m[i].observable != GAP_OBS_PSD ||
+            set->m[i].spec.speed_rpm < 0.5 * (nmin + nmax))
+            set->m[k++] = set->m[i];
+    set->n = k;
+    CHECK(gap_vlab_plan_truth(set, t, seed, NULL, &plan, msg, sizeof msg) ==
+          MS_OK);
+    struct ms_result *res = calloc(plan.n_runs, sizeof *res);
+    run_all(&plan, res);
+    gap_vlab_noise_defaults(&nz);
+    if (gap_vlab_fill_truth(set, t, &plan, res, &nz, seed, msg, sizeof msg) !=
+        MS_OK)
+        fprintf(stderr, "vlab: %s\n", msg);
+    free(res);
+    gap_plan_cleanup(&plan);
+    set->powder.breakage.f_mat_kg_per_j_m = NAN;
+    set->powder.breakage.x_wmin_j_m_per_kg = NAN;
+}
+
 static void make_size_set(const char *mill, const struct gap_truth *t,
                           int material_given, uint64_t seed,
                           struct gap_set *set)
@@ -127,7 +183,10 @@ static void make_size_set(const char *mill, const struct gap_truth *t,
     make_set_keep(mill, t, material_given, 0, seed, set);
 }
 
-static int diagnose(const struct gap_set *set, struct gap_report *rep)
+/* The diagnosis with a next-experiments budget (0: none) and no new
+ * conditions (their spectra would need DEM runs first). */
+static int diagnose_next(const struct gap_set *set, int budget,
+                         struct gap_report *rep)
 {
     char msg[256] = "";
     struct gap_opts o;
@@ -136,7 +195,8 @@ static int diagnose(const struct gap_set *set, struct gap_report *rep)
 
     gap_opts_defaults(&o);
     o.replicates = 2;
-    o.next_budget = 0; /* size measurements are not proposed yet */
+    o.next_budget = budget;
+    o.next_new_conditions = 0;
     if (gap_set_validate(set, msg, sizeof msg) != MS_OK) {
         fprintf(stderr, "validate: %s\n", msg);
         return -1;
@@ -151,6 +211,11 @@ static int diagnose(const struct gap_set *set, struct gap_report *rep)
     free(res);
     gap_plan_cleanup(&plan);
     return rc;
+}
+
+static int diagnose(const struct gap_set *set, struct gap_report *rep)
+{
+    return diagnose_next(set, 0, rep);
 }
 
 static void print_report(const char *what, const struct gap_report *r)
@@ -278,6 +343,110 @@ static void test_unidentified(const char *mill)
     gap_set_cleanup(&set);
 }
 
+/* "Measure" a next-experiments list in the virtual lab (truth *t, the
+ * material of powder(), another noise seed) and append it to *set. */
+static void measure_next(const struct gap_next *nx, const struct gap_truth *t,
+                         uint64_t seed, struct gap_set *set)
+{
+    char msg[256] = "";
+    struct gap_set design, both;
+    struct gap_plan plan;
+    struct gap_vlab_noise nz;
+
+    CHECK(gap_vlab_design_next(nx, &design, msg, sizeof msg) == MS_OK);
+    design.has_powder = 1;
+    powder_fm(&design.powder, 1, FAST_K * f_mat);
+    CHECK(gap_vlab_plan_truth(&design, t, seed, NULL, &plan, msg, sizeof msg) ==
+          MS_OK);
+    struct ms_result *res = calloc(plan.n_runs, sizeof *res);
+    run_all(&plan, res);
+    gap_vlab_noise_defaults(&nz);
+    if (gap_vlab_fill_truth(&design, t, &plan, res, &nz, seed + 100, msg,
+                            sizeof msg) != MS_OK) {
+        fprintf(stderr, "vlab: %s\n", msg);
+        CHECK(0);
+    }
+    free(res);
+    gap_plan_cleanup(&plan);
+    CHECK(gap_set_concat(set, &design, &both, msg, sizeof msg) == MS_OK);
+    CHECK(gap_set_validate(&both, msg, sizeof msg) == MS_OK);
+    gap_set_cleanup(&design);
+    gap_set_cleanup(set);
+    *set = both;
+}
+
+/* The identify question of effect e, or -1. */
+static int identify_q(const struct gap_next *nx, enum gap_effect e)
+{
+    for (int k = 0; k < nx->n_questions; k++)
+        if (nx->q[k].kind == GAP_Q_IDENTIFY && nx->q[k].a.e[0] == e)
+            return k;
+    return -1;
+}
+
+/*
+ * Next experiments that propose size measurements (issue 22 part 5): the
+ * material fitted, capture_mismatch is absorbed by it; with the material
+ * refitted inside the separation the question is open (now < 16), and
+ * next_experiments proposes the size (or power) measurements that would
+ * settle it (after >= 16). The virtual lab measures them; the diagnosis
+ * of the set with them finds capture_mismatch identifiable (the question
+ * settled). The hidden 0.5 itself stays absorbed by the refitted material
+ * (no significant gap): the question asks whether the nominal strength
+ * could hide, not whether this truth does.
+ */
+static void test_next_settles(const char *mill)
+{
+    struct gap_truth t = truth_of(GAP_EFFECT_CAPTURE_MISMATCH, NAN);
+    struct gap_set set;
+    struct gap_report rep;
+    char what[80];
+
+    make_mixed_set(mill, &t, 13, &set);
+    snprintf(what, sizeof what, "%s capture_mismatch, fitted, next", mill);
+    if (diagnose_next(&set, GAP_NEXT_MAX, &rep) != 0) {
+        CHECK(0);
+        gap_set_cleanup(&set);
+        return;
+    }
+    print_report(what, &rep);
+    int q = identify_q(&rep.next, GAP_EFFECT_CAPTURE_MISMATCH), served = 0;
+    CHECK(q >= 0);
+    for (int k = 0; q >= 0 && k < rep.next.n; k++) {
+        const struct gap_next_item *it = &rep.next.item[k];
+        served +=
+            it->question == q && (gap_observable_is_size(it->observable) ||
+                                  it->observable == GAP_OBS_POWER);
+        printf("    item %d: %s t %.0f s at %.0f rpm %.0f mm alone %.1f "
+               "cumulative %.1f\n",
+               k + 1, gap_observable_name(it->observable), it->t_s,
+               it->spec.speed_rpm, it->spec.media_diameter_mm, it->chi2_alone,
+               it->chi2_cumulative);
+    }
+    CHECK(served >= 1);
+    CHECK(q >= 0 && rep.next.q[q].now < rep.next.q[q].threshold);
+    CHECK(q >= 0 && rep.next.q[q].after >= rep.next.q[q].threshold);
+    struct gap_next nx = rep.next;
+    memset(&rep.next, 0, sizeof rep.next);
+    gap_report_cleanup(&rep);
+    measure_next(&nx, &t, 13, &set);
+    gap_next_cleanup(&nx);
+    snprintf(what, sizeof what, "%s capture_mismatch, fitted, measured", mill);
+    if (diagnose(&set, &rep) == 0) {
+        const struct gap_candidate *c = NULL;
+        print_report(what, &rep);
+        for (int k = 0; k < rep.n_candidates; k++)
+            if (rep.cand[k].effect == GAP_EFFECT_CAPTURE_MISMATCH)
+                c = &rep.cand[k];
+        CHECK(rep.material == 2);
+        CHECK(c != NULL && c->identifiable);
+        gap_report_cleanup(&rep);
+    } else {
+        CHECK(0);
+    }
+    gap_set_cleanup(&set);
+}
+
 /* A compound set, sizes and power of the same 6 conditions:
  * grinding_limit hidden with drive_losses; both named, shrink >= 0.7. */
 static void test_compound(const char *mill)
@@ -318,6 +487,8 @@ int main(int argc, char **argv)
         int e = gap_effect_from_name(argv[2]);
         if (strcmp(argv[2], "fitted") == 0)
             test_unidentified(argv[1]);
+        else if (strcmp(argv[2], "next") == 0)
+            test_next_settles(argv[1]);
         else if (strcmp(argv[2], "compound") == 0)
             test_compound(argv[1]);
         else if (e < 0)
@@ -337,6 +508,8 @@ int main(int argc, char **argv)
         test_named(mills[m], GAP_EFFECT_LAYER_CUSHIONING, NAN, GAP_LOC_INSIDE);
         test_null(mills[m]);
         test_unidentified(mills[m]);
+        if (m == 0) /* the planetary's slower conditions: docs/gap.md */
+            test_next_settles(mills[m]);
         test_compound(mills[m]);
     }
     return check_report();

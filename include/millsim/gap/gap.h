@@ -402,11 +402,15 @@ struct gap_next_item {
     enum gap_observable observable;
     struct ms_spec spec; /* its conditions, resolved */
     int chambers;
-    double duration_s;      /* temperature_series: its length; NAN otherwise */
-    double sigma;           /* assumed uncertainty: relative (scalars) or K
-                             * per reading (series) */
+    double duration_s; /* temperature_series: its length; NAN otherwise */
+    double t_s;        /* x50_um, psd: the grinding time; NAN otherwise */
+    size_t n_sizes;    /* psd: the sizes to read passing at */
+    double sizes_um[GAP_PSD_MAX];
+    double sigma;           /* assumed uncertainty: relative (scalars, psd
+                             * passing) or K per reading (series) */
     double sigma_abs;       /* scalars: an absolute part added in quadrature
-                             * (W; 0 unless assumed) */
+                             * (W; 0 unless assumed); psd: the least sigma
+                             * of a passing (fraction) */
     int sigma_assumed;      /* 1: the set has no such observable; an instrument
                              * default (gap_vlab_noise_defaults) was used */
     int question;           /* the question it serves most (index) */
