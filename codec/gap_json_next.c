@@ -44,6 +44,18 @@ json_t *gap_json_next_items_to(const struct gap_next *nx)
         if (it->observable == GAP_OBS_TEMPERATURE) {
             json_object_set_new(o, "duration_s", num(it->duration_s));
             json_object_set_new(sg, "per_reading_c", num(it->sigma));
+        } else if (gap_observable_is_size(it->observable)) {
+            json_object_set_new(o, "t_s", num(it->t_s));
+            if (it->observable == GAP_OBS_PSD) {
+                json_t *sz = json_array();
+                for (size_t j = 0; j < it->n_sizes; j++)
+                    json_array_append_new(sz, num(it->sizes_um[j]));
+                json_object_set_new(o, "sizes_um", sz);
+                json_object_set_new(sg, "passing_relative", num(it->sigma));
+                json_object_set_new(sg, "passing_absolute", num(it->sigma_abs));
+            } else {
+                json_object_set_new(sg, "relative", num(it->sigma));
+            }
         } else {
             json_object_set_new(sg, "relative", num(it->sigma));
             json_object_set_new(sg, "absolute_w", num(it->sigma_abs));
@@ -120,7 +132,7 @@ static int item_from(const json_t *o, size_t k, struct gap_next_item *it,
         codec_error_set(
             err, sub, "%s",
             "expected one of power_w, power_heat_w, temperature_series, "
-            "collision_frequency_hz");
+            "collision_frequency_hz, x50_um, psd");
         return -1;
     }
     it->observable = (enum gap_observable)obs;
@@ -164,6 +176,41 @@ static int item_from(const json_t *o, size_t k, struct gap_next_item *it,
             return -1;
         }
         it->duration_s = json_number_value(v);
+    }
+    it->t_s = NAN;
+    it->n_sizes = 0;
+    if (gap_observable_is_size(it->observable)) {
+        v = json_object_get(o, "t_s");
+        if (!json_is_number(v) || !(json_number_value(v) >= 0.0) ||
+            !isfinite(json_number_value(v))) {
+            snprintf(sub, sizeof sub, "%s.t_s", path);
+            codec_error_set(err, sub, "%s",
+                            "expected the grinding time in s (>= 0)");
+            return -1;
+        }
+        it->t_s = json_number_value(v);
+    }
+    if (it->observable == GAP_OBS_PSD) {
+        v = json_object_get(o, "sizes_um");
+        size_t n = json_is_array(v) ? json_array_size(v) : 0;
+        for (size_t j = 0; j < n && n >= 2 && n <= GAP_PSD_MAX; j++) {
+            const json_t *e = json_array_get(v, j);
+            double x = json_is_number(e) ? json_number_value(e) : NAN;
+            if (!(x > 0.0) || !isfinite(x) ||
+                (j > 0 && !(x > it->sizes_um[j - 1]))) {
+                n = 0;
+                break;
+            }
+            it->sizes_um[j] = x;
+        }
+        if (n < 2 || n > GAP_PSD_MAX) {
+            snprintf(sub, sizeof sub, "%s.sizes_um", path);
+            codec_error_set(err, sub,
+                            "expected 2 to %d sizes in µm, > 0, increasing",
+                            GAP_PSD_MAX);
+            return -1;
+        }
+        it->n_sizes = n;
     }
     it->condition = -1;
     return 0;

@@ -12,6 +12,11 @@ usage: test_gap_size.py MILLSIMD
    Its diagnosis reuses every job, and must name sizing_offset, place it
    in the measurement, shrink the held-out gap >= 0.7, fit the factor and
    say the material was given.
+4. POST /v1/plans of the same lab set with the material not given (so
+   fitted): capture_mismatch is absorbed by the material, its identify
+   question open (now < 16), and the plan proposes size measurements
+   (psd, which condition, which grinding time, its sizes) for it; every
+   DEM run exists, so the plan is done at once (issue 22 part 5).
 """
 import math
 import os
@@ -151,6 +156,42 @@ def run(f, binary):
                     for m in r["gap"]["per_measurement"]) and
                 len(r["gap"]["per_measurement"]) == 12,
                 "12 psd measurements in the report")
+
+        fitted = size_set(lab)
+        fitted["powder"] = {k: v for k, v in POWDER.items()
+                            if k != "breakage"}
+        st, _, p = d.request("POST", "/v1/plans",
+                             {"experiment": fitted, "budget": 16,
+                              "new_conditions": 0, "options": OPTIONS})
+        f.check(st in (200, 202), "plan of the fitted set: %s %s" % (st, p))
+        if p.get("state") not in ("done", "failed"):
+            p = wait(f, d, "/v1/plans/%d" % p.get("id", 0), 120) or {}
+        f.check(p.get("state") == "done", "plan done: %s" % p.get("error"))
+        qs = p.get("next_questions") or []
+        cap = [k for k, q in enumerate(qs) if q["kind"] == "identify" and
+               q["a"] == ["capture_mismatch"]]
+        f.check(len(cap) == 1 and qs[cap[0]]["now"] < 16,
+                "capture_mismatch's question open with the material "
+                "fitted: %s" % [qs[k] for k in cap])
+        sizes = [x for x in p.get("next_experiments") or []
+                 if x["observable"] == "psd"]
+        for x in sizes:
+            print("plan: psd at %g rpm, filling %g, t %g s: %s vs %s, "
+                  "alone %.2f" % (x["conditions"]["speed_rpm"],
+                                  x["conditions"]["filling_ratio"], x["t_s"],
+                                  x["separates"]["a"], x["separates"]["b"],
+                                  x["expected_chi2_separation"]))
+        f.check(len(sizes) >= 1 and
+                any(x["question"] in cap for x in sizes),
+                "size measurements proposed for capture_mismatch")
+        f.check(all(x["t_s"] >= 0 and x["sizes_um"] == SIZES and
+                    "passing_relative" in x["sigma"] for x in sizes),
+                "each with its grinding time, sizes and sigma")
+        f.check(all(x["t_s"] not in TIMES or
+                    (x["conditions"]["speed_rpm"], x["conditions"][
+                        "filling_ratio"]) not in CONDITIONS
+                    for x in sizes),
+                "none the set already has")
     finally:
         rc = d.stop()
         f.check(rc == 0, "daemon exits 0 on SIGTERM: %s" % rc)
