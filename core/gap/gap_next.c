@@ -41,6 +41,14 @@
  * costs one small solve. The re-run noise share of the new measurements is
  * subtracted as above.
  *
+ * THE MATERIAL. With the set's material fitted and A or B acting on size
+ * data, B refits the material as well (gap_next_mat.c): its two log
+ * parameters join u, the set's own gradient b_0 in them enters the update
+ * as dS = z^T z - (b_0 + G^T z)^T (I_0 + G^T G)^-1 (b_0 + G^T z)
+ * + b_0^T I_0^-1 b_0, so a size candidate counts only what the material
+ * cannot absorb. Size rows carry no re-run noise share (the re-runs bring
+ * no spectra).
+ *
  * ROBUSTNESS. The diagnosis judges on held-out data: an effect whose only
  * evidence is one measurement cannot predict it when it is held out. A
  * question counts as settled by M only as far as it stays settled when
@@ -57,31 +65,37 @@
  *
  *     P(h | h or R) = 1 / (1 + exp(-D_h / 2)),  D_h = chi2_R - chi2_h,
  *
- * and the weight of question q is the evidence beyond even odds that its
- * better hypothesis explains part of the gap:
+ * and the weight of question q is the probability that its better
+ * hypothesis explains part of the gap:
  *
- *     w_q = 2 P - 1 = tanh(max(0, D_q) / 4),  D_q = max over A, B of D_h
+ *     w_q = P = 1 / (1 + exp(-D_q / 2)),  D_q = max over A, B of D_h
  *
  * (identify: D of the effect's fit; leading: of the better of the two;
  * the null model's own D does not count for an identify question). An
  * effect that acts on no observable of the set fits as R does: D = 0,
- * w = 0. Lindley's (Ann. Math. Statist. 27 (1956) 986) information of a
- * decisive answer would rank it first instead: its two hypotheses are
- * equally likely, the entropy of their weights 1 bit. The search
- * maximises an expected utility (Chaloner and Verdinelli, Statist. Sci.
- * 10 (1995) 273, §2) whose utility of settling q is w_q.
+ * w = 1/2, its prior: unknown, not irrelevant. Lindley's (Ann. Math.
+ * Statist. 27 (1956) 986) information of a decisive answer would rank it
+ * first instead: its two hypotheses are equally likely, the entropy of
+ * their weights 1 bit. The search maximises an expected utility
+ * (Chaloner and Verdinelli, Statist. Sci. 10 (1995) 273, §2) whose utility
+ * of settling q is w_q: settling a question is worth the chance that its
+ * answer is part of the explanation. Not 2P - 1 (the evidence beyond even
+ * odds): that gives an unseen effect's question utility 0, so with the
+ * weighted sums leading it is served only once no weighted question can
+ * gain at all, which in gap_loop.py put every heat reading of round 1
+ * where friction's question wanted them (one condition) and left
+ * calorimetry, an effect on exactly those readings, nothing it could be
+ * judged by on held-out conditions (docs/gap.md#next-experiments).
  *
  * SEARCH. Greedy over the candidates (gap_next_cand.c) up to the budget,
  * at most next_new_conditions of them at conditions without runs: each
- * step takes the candidate that most raises sum_q min(V_q, T_q) / T_q
+ * step takes the candidate that most raises sum_q w_q min(V_q, T_q) / T_q
  * (settled questions count no more), ties broken by the same sum of S
- * without robustness, then by the two sums weighted by w_q, then by
- * sum_q S_q / T_q (the greedy rule of submodular coverage, Nemhauser,
- * Wolsey and Fisher, Math. Prog. 14 (1978) 265). The weighted sums do not
- * lead yet: leading, they put gap_loop.py's heat measurements at one
- * condition (docs/gap.md#next-experiments). It stops early when every
- * question is settled or no candidate adds anything. Each item names the
- * question it helps most.
+ * without robustness, then by the two sums unweighted, then by the fewer
+ * new conditions, then by sum_q S_q / T_q (the greedy rule of submodular
+ * coverage, Nemhauser, Wolsey and Fisher, Math. Prog. 14 (1978) 265). It
+ * stops early when every question is settled or no candidate adds
+ * anything. Each item names the question it helps most.
  *
  * Invariants: reads the work record after the compound cause is known and
  * before the candidates are sorted (rep.cand[e] is effect e); the truth of
@@ -463,13 +477,13 @@ static double robust(const struct qwork *qw, const struct gap_xprob *x,
 }
 
 /* The weight of a question whose better hypothesis has held-out chi^2
- * hchi2: w = tanh(max(0, chi2_R - hchi2) / 4), chi2_R that of the raw
- * DEM, i.e. 2 P(h | h or R) - 1 with pseudo-likelihoods exp(-chi2 / 2)
- * (Geisser and Eddy 1979; file top, WEIGHTS). */
+ * hchi2: w = P(h | h or R) = 1 / (1 + exp(-(chi2_R - hchi2) / 2)), chi2_R
+ * that of the raw DEM, with pseudo-likelihoods exp(-chi2 / 2) (Geisser and
+ * Eddy 1979; file top, WEIGHTS). */
 static double question_weight(const struct gap_work *w, double hchi2)
 {
     double gain = w->raw_hchi2 - hchi2;
-    return isfinite(gain) && gain > 0.0 ? tanh(0.25 * gain) : 0.0;
+    return isfinite(gain) ? 1.0 / (1.0 + exp(-0.5 * gain)) : 0.5;
 }
 
 static ms_err add_question(const struct gap_work *w, const struct gap_xprob *x,
@@ -601,10 +615,10 @@ static void objective(const struct search *s, const int *sel, int n,
         double t = s->qw[q].q.threshold, wq = s->qw[q].q.weight;
         double v = robust(&s->qw[q], s->x, &s->g, sel, n);
         double p = plain(&s->qw[q], sel, n);
-        out[2] += wq * fmin(v, t) / t;
-        out[3] += wq * fmin(p, t) / t;
-        out[0] += fmin(v, t) / t;
-        out[1] += fmin(p, t) / t;
+        out[0] += wq * fmin(v, t) / t;
+        out[1] += wq * fmin(p, t) / t;
+        out[2] += fmin(v, t) / t;
+        out[3] += fmin(p, t) / t;
         out[5] += p / t;
     }
 }
@@ -661,10 +675,8 @@ static int attribute(const struct search *s, const int *sel, int n)
         double p1 = plain(qw, sel, n), p0 = plain(qw, sel, n - 1);
         k[2] = (fmin(v1, t) - fmin(v0, t)) / t;
         k[3] = (fmin(p1, t) - fmin(p0, t)) / t;
-        k[0] = k[2];
-        k[1] = k[3];
-        k[2] = qw->q.weight * k[0];
-        k[3] = qw->q.weight * k[1];
+        k[0] = qw->q.weight * k[2]; /* the search rule's order */
+        k[1] = qw->q.weight * k[3];
         k[4] = (p1 - p0) / t;
         if (lex_better(k, bk, 5)) {
             memcpy(bk, k, sizeof bk);

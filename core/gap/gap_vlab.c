@@ -572,6 +572,11 @@ ms_err gap_vlab_design_next(const struct gap_next *next, struct gap_set *out,
         m->start_c = 20.0;
         if (it->observable == GAP_OBS_TEMPERATURE) {
             size_t np = (size_t)floor(it->duration_s / 60.0 + 0.5) + 1;
+            /* the duration in the id: a later round may propose a longer
+             * series at the same rank and condition */
+            snprintf(m->id, sizeof m->id, "x%02d-t-n%.0f-d%.0f-f%.2g-s%.0f",
+                     k + 1, it->spec.speed_rpm, it->spec.media_diameter_mm,
+                     it->spec.filling_ratio, it->duration_s);
             m->n_points = np > GAP_SERIES_MAX ? GAP_SERIES_MAX : np;
             for (size_t i = 0; i < m->n_points; i++) {
                 m->t_s[i] = 60.0 * (double)i;

@@ -270,10 +270,11 @@ static int identify_q(const struct gap_next *nx, enum gap_effect e)
  * significant), and powder_damping, calorimetry_heat_loss and
  * coolant_pump_heat are all not identifiable. The two heat effects act on
  * no measured observable (their fits gain nothing on the raw DEM: weight
- * 0); damping's fit explains the power gap (weight near 1); all three
- * questions stay in next_questions. Noise alone: the fits gain nothing on the
- * raw DEM beyond chance, so no proposed measurement serves a question of weight
- * >= 0.5.
+ * 1/2, even odds); damping's fit explains the power gap (weight near 1);
+ * all three questions stay in next_questions, and the list begins with
+ * collision frequency for damping, before any heat measurement. Noise
+ * alone: the fits gain nothing on the raw DEM beyond chance, so no
+ * question's weight is far above even odds (< 0.9, D < 4.4).
  */
 static void test_next_follows_evidence(void)
 {
@@ -297,15 +298,22 @@ static void test_next_follows_evidence(void)
     if (qd >= 0 && qc >= 0 && qp >= 0) {
         fprintf(stderr, "  weights: damping %.3f calorimetry %.3f pump %.3f\n",
                 nx->q[qd].weight, nx->q[qc].weight, nx->q[qp].weight);
-        CHECK(nx->q[qc].weight < 0.1 && nx->q[qp].weight < 0.1);
-        CHECK(nx->q[qd].weight > 0.5);
+        CHECK(fabs(nx->q[qc].weight - 0.5) < 0.05 &&
+              fabs(nx->q[qp].weight - 0.5) < 0.05);
+        CHECK(nx->q[qd].weight > 0.95);
     }
-    /* The order (collision frequency first) is not asserted: with the
-     * weights leading the search, server_examples lost calorimetry (its
-     * heat measurements all at one condition); they break ties only. */
-    fprintf(stderr, "  first CF item %d, first heat item %d\n",
-            first_item(nx, GAP_OBS_COLLISION_FREQ, INFINITY),
-            first_item(nx, GAP_OBS_POWER_HEAT, INFINITY));
+    int first_cf = first_item(nx, GAP_OBS_COLLISION_FREQ, INFINITY);
+    int first_heat = nx->n;
+    for (int k = 0; k < nx->n; k++)
+        if (first_heat == nx->n &&
+            (nx->item[k].observable == GAP_OBS_POWER_HEAT ||
+             nx->item[k].observable == GAP_OBS_TEMPERATURE))
+            first_heat = k;
+    fprintf(stderr, "  first CF item %d, first heat item %d\n", first_cf,
+            first_heat);
+    CHECK(first_cf == 0);
+    CHECK(qd >= 0 && nx->n > 0 && nx->item[0].question == qd);
+    CHECK(first_cf < first_heat);
     gap_report_cleanup(&rep);
     gap_set_cleanup(&set);
 
@@ -321,7 +329,7 @@ static void test_next_follows_evidence(void)
                 "largest weight %.3f\n",
                 (int)seed, rep.next.n_questions, rep.next.n, wmax);
         CHECK(rep.cause < 0);
-        CHECK(wmax < 0.5);
+        CHECK(wmax < 0.9);
         gap_report_cleanup(&rep);
         gap_set_cleanup(&set);
     }

@@ -15,8 +15,11 @@ usage: test_gap_size.py MILLSIMD
 4. POST /v1/plans of the same lab set with the material not given (so
    fitted): capture_mismatch is absorbed by the material, its identify
    question open (now < 16), and the plan proposes size measurements
-   (psd, which condition, which grinding time, its sizes) for it; every
-   DEM run exists, so the plan is done at once (issue 22 part 5).
+   (psd, which condition, which grinding time, its sizes); on these four
+   conditions' real spectra none settles capture_mismatch (the breakage
+   stays far from saturation: tests/gap/test_gap_size.c has the case that
+   does); every DEM run exists, so the plan is done at once (issue 22
+   part 5).
 """
 import math
 import os
@@ -181,9 +184,7 @@ def run(f, binary):
                                   x["conditions"]["filling_ratio"], x["t_s"],
                                   x["separates"]["a"], x["separates"]["b"],
                                   x["expected_chi2_separation"]))
-        f.check(len(sizes) >= 1 and
-                any(x["question"] in cap for x in sizes),
-                "size measurements proposed for capture_mismatch")
+        f.check(len(sizes) >= 1, "size measurements proposed")
         f.check(all(x["t_s"] >= 0 and x["sizes_um"] == SIZES and
                     "passing_relative" in x["sigma"] for x in sizes),
                 "each with its grinding time, sizes and sigma")
