@@ -7,15 +7,27 @@ analytic jar.
 
   scripts/mesh_refine.py [--millsim build/cli/millsim] [--segments 64,256,1024,4096]
                          [--jars cyl5,stadium5,stadium10] [--warmup 0.45] [--measure 0.3]
+                         [--seeds 5] [--jobs 1] [--out runs.json]
 
-One thread, seed 5 (the setup of issue 18). Python standard library only.
+One thread per run, seed 5 (the setup of issue 18). With several --seeds
+every seed runs the analytic jar and the meshes, a row is printed per seed,
+and a row "mean of N seeds" gives, per column, the mean of the seeds'
+differences to their own analytic run ± its standard error (the standard
+deviation of the differences over sqrt(N)): a bias of the mesh shows as a
+mean several standard errors from zero, scatter as one within them.
+--jobs runs that many at once (under `nice`); --out keeps every result as
+it ends and reuses it, so an interrupted table resumes. Python standard
+library only.
 """
 import argparse
+import concurrent.futures
 import json
+import math
 import os
 import subprocess
 import sys
 import tempfile
+import threading
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -41,10 +53,12 @@ def run(millsim, job, mesh=None):
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
         json.dump(job, f)
         path = f.name
-    cmd = [millsim, "run", "--job", path, "--json", "--threads", "1",
+    cmd = ["nice", millsim, "run", "--job", path, "--json", "--threads", "1",
            "--no-progress"]
     if mesh:
         cmd += ["--mesh", mesh]
+    print("running", " ".join(cmd[1:]), json.dumps(job), file=sys.stderr,
+          flush=True)
     try:
         out = subprocess.run(cmd, check=True, capture_output=True, text=True)
     finally:
@@ -52,30 +66,46 @@ def run(millsim, job, mesh=None):
     return json.loads(out.stdout)
 
 
-def row(name, r, a=None):
+def values(r):
+    """The table's quantities of a result, in column order."""
     w, m = r["by_contact"]["media_wall"], r["by_contact"]["media_media"]
+    return [r["power_w"]["drive"], r["collision_frequency_hz"],
+            m["collision_frequency_hz"], w["collision_frequency_hz"],
+            w["normal_mean_j"]]
 
-    def rel(x, y):
-        return "" if a is None else " (%+.1f %%)" % (100.0 * (x / y - 1.0))
 
-    aw = a["by_contact"]["media_wall"] if a else None
-    am = a["by_contact"]["media_media"] if a else None
-    cells = [
-        name,
-        "%.2f W%s" % (r["power_w"]["drive"],
-                      rel(r["power_w"]["drive"], a["power_w"]["drive"]) if a else ""),
-        "%.4g%s" % (r["collision_frequency_hz"],
-                    rel(r["collision_frequency_hz"], a["collision_frequency_hz"]) if a else ""),
-        "%.4g%s" % (m["collision_frequency_hz"],
-                    rel(m["collision_frequency_hz"], am["collision_frequency_hz"]) if a else ""),
-        "%.4g%s" % (w["collision_frequency_hz"],
-                    rel(w["collision_frequency_hz"], aw["collision_frequency_hz"]) if a else ""),
-        "%.4g J%s" % (w["normal_mean_j"],
-                      rel(w["normal_mean_j"], aw["normal_mean_j"]) if a else ""),
-        "%.3g" % (100.0 * r["stderr"]["collision_frequency_hz"]
-                  / r["collision_frequency_hz"]),
-        "%.1f M" % (r["performance"]["particle_steps_per_s"] / 1e6),
-    ]
+FMT = ["%.2f W", "%.4g", "%.4g", "%.4g", "%.4g J"]
+
+
+def row(name, r, a=None):
+    v = values(r)
+    av = values(a) if a else None
+    cells = [name]
+    for i, x in enumerate(v):
+        c = FMT[i] % x
+        if a:
+            c += " (%+.1f %%)" % (100.0 * (x / av[i] - 1.0))
+        cells.append(c)
+    cells += ["%.3g" % (100.0 * r["stderr"]["collision_frequency_hz"]
+                        / r["collision_frequency_hz"]),
+              "%.1f M" % (r["performance"]["particle_steps_per_s"] / 1e6)]
+    print("| " + " | ".join(cells) + " |", flush=True)
+
+
+def mean_row(name, pairs):
+    """Mean ± standard error over seeds of each column's relative
+    difference (mesh / analytic - 1), in per cent."""
+    cells = [name]
+    n = len(pairs)
+    diffs = [[100.0 * (x / y - 1.0) for x, y in zip(values(m), values(a))]
+             for m, a in pairs]
+    for i in range(len(FMT)):
+        d = [x[i] for x in diffs]
+        mu = sum(d) / n
+        se = (math.sqrt(sum((x - mu) ** 2 for x in d) / (n - 1) / n)
+              if n > 1 else float("nan"))
+        cells.append("%+.1f ± %.1f %%" % (mu, se))
+    cells += ["", ""]
     print("| " + " | ".join(cells) + " |", flush=True)
 
 
@@ -86,27 +116,83 @@ def main():
     ap.add_argument("--jars", default="cyl5,stadium5,stadium10")
     ap.add_argument("--warmup", type=float, default=0.45)
     ap.add_argument("--measure", type=float, default=0.3)
-    ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--seeds", default="5")
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--out", default=None)
     args = ap.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    segs = args.segments.split(",")
+    jars = args.jars.split(",")
+    res = {}
+    if args.out and os.path.exists(args.out):
+        with open(args.out) as f:
+            res = json.load(f)
+    lock = threading.Lock()
     tmp = tempfile.mkdtemp(prefix="mesh_refine.")
+
+    def job_of(jar, seed):
+        job, _ = JARS[jar]
+        return dict(job, seed=seed,
+                    time={"warmup_s": args.warmup, "measure_s": args.measure})
+
+    def cached(k, job, mesh_seg=None):
+        with lock:
+            r = res.get(k)
+        if r is not None and r.get("spec_in") == [job, mesh_seg]:
+            return r
+        return None
+
+    def store(k, job, mesh_seg, r):
+        r["spec_in"] = [job, mesh_seg]
+        with lock:
+            res[k] = r
+            if args.out:
+                with open(args.out + ".tmp", "w") as f:
+                    json.dump(res, f, indent=1, sort_keys=True)
+                os.replace(args.out + ".tmp", args.out)
+        return r
+
+    def analytic(jar, seed):
+        k, job = "%s/analytic/%d" % (jar, seed), job_of(jar, seed)
+        return cached(k, job) or store(k, job, None, run(args.millsim, job))
+
+    def mesh(jar, seg, seed, count):
+        k = "%s/%s/%d" % (jar, seg, seed)
+        job = dict(job_of(jar, seed), media_count=count)
+        job.pop("filling_ratio", None)
+        r = cached(k, job, seg)
+        if r:
+            return r
+        stl = os.path.join(tmp, "%s-%s-%d.stl" % (jar, seg, seed))
+        subprocess.run([sys.executable, os.path.join(HERE, "mesh_gen.py")]
+                       + JARS[jar][1] + ["--segments", seg, "-o", stl],
+                       check=True)
+        try:
+            return store(k, job, seg, run(args.millsim, job, stl))
+        finally:
+            os.unlink(stl)
+
+    with concurrent.futures.ThreadPoolExecutor(args.jobs) as ex:
+        an = {(j, s): ex.submit(analytic, j, s) for j in jars for s in seeds}
+        an = {k: f.result() for k, f in an.items()}
+        me = {(j, g, s): ex.submit(mesh, j, g, s, an[(j, s)]["media_count"])
+              for j in jars for g in segs for s in seeds}
+        me = {k: f.result() for k, f in me.items()}
+    os.rmdir(tmp)
+
     print("| jar | P_drive | CF | media–media CF | media–wall CF "
           "| media–wall mean SE_n | stderr CF % | particle-steps/s |")
     print("|---|---|---|---|---|---|---|---|")
-    for jar in args.jars.split(","):
-        job, gen = JARS[jar]
-        job = dict(job, seed=args.seed,
-                   time={"warmup_s": args.warmup, "measure_s": args.measure})
-        a = run(args.millsim, job)
-        row("%s analytic" % jar, a)
-        mjob = dict(job, media_count=a["media_count"])
-        mjob.pop("filling_ratio", None)
-        for seg in args.segments.split(","):
-            stl = os.path.join(tmp, "%s-%s.stl" % (jar, seg))
-            subprocess.run([sys.executable, os.path.join(HERE, "mesh_gen.py")]
-                           + gen + ["--segments", seg, "-o", stl], check=True)
-            row("%s mesh %s" % (jar, seg), run(args.millsim, mjob, stl), a)
-            os.unlink(stl)
-    os.rmdir(tmp)
+    for jar in jars:
+        for s in seeds:
+            row("%s analytic, seed %d" % (jar, s), an[(jar, s)])
+        for g in segs:
+            for s in seeds:
+                row("%s mesh %s, seed %d" % (jar, g, s), me[(jar, g, s)],
+                    an[(jar, s)])
+            if len(seeds) > 1:
+                mean_row("%s mesh %s, mean of %d seeds" % (jar, g, len(seeds)),
+                         [(me[(jar, g, s)], an[(jar, s)]) for s in seeds])
 
 
 if __name__ == "__main__":
