@@ -16,7 +16,8 @@ and from the runs' own batch standard errors propagated through the fit.
 
   scripts/cf_exponents.py [--millsim build/cli/millsim] [--segments 256]
                           [--warmup 1 --measure 4] [--small-warmup 0.5
-                          --small-measure 1] [--jobs 2] [--out cf.json]
+                          --small-measure 1] [--modes analytic,merged,per_triangle]
+                          [--points 800/10,...] [--jobs 2] [--out cf.json]
 
 Results are written to --out as each run ends and are reused from it (a
 run whose spec is already there is not run again), so an interrupted
@@ -164,6 +165,8 @@ def main():
     ap.add_argument("--small-measure", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--modes", default=",".join(MODES))
+    ap.add_argument("--points", default=None,
+                    help="only these points, e.g. 800/10,800/5 (rpm/mm)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default=None)
     ap.add_argument("--report-only", action="store_true")
@@ -215,6 +218,10 @@ def main():
     # the analytic runs first (the mesh runs take their media counts),
     # then the mesh runs, the dearest (5 mm) first
     order = sorted(POINTS, key=lambda p: p[1])
+    if args.points:
+        want = [tuple(float(x) for x in p.split("/"))
+                for p in args.points.split(",")]
+        order = [p for p in order if p in want]
     if not args.report_only:
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as ex:
             for f in [ex.submit(one, "analytic", n, d) for n, d in order]:

@@ -62,4 +62,10 @@ if(TARGET millsim AND MS_PYTHON3_CLI)
     COMMAND ${MS_PYTHON3_CLI} ${CMAKE_CURRENT_SOURCE_DIR}/test_mesh_cad.py
             $<TARGET_FILE:millsim>)
   set_tests_properties(cli_mesh_cad PROPERTIES LABELS "cli" TIMEOUT 600)
+  # chamber.contacts "per_triangle" against "merged" in a fine Emax jar
+  # (docs/validation.md#collision-frequency-in-a-meshed-jar).
+  add_test(NAME cli_mesh_contacts
+    COMMAND ${MS_PYTHON3_CLI} ${CMAKE_CURRENT_SOURCE_DIR}/test_mesh_contacts.py
+            $<TARGET_FILE:millsim>)
+  set_tests_properties(cli_mesh_contacts PROPERTIES LABELS "cli" TIMEOUT 300)
 endif()
