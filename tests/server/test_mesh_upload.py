@@ -227,9 +227,11 @@ def one_copy(f, binary):
 
 def small_cap(f, binary):
     # the held uploads below stay idle while the test waits on the daemon:
-    # a long --connection-timeout keeps them open on a loaded machine
+    # long idle and header timeouts keep them open on a loaded machine,
+    # where a starved daemon may read their headers late
     d = msd.Daemon(binary, ["--workers", "1", "--max-mesh-bytes", "2000000",
-                            "--connection-timeout", "600"]).start()
+                            "--connection-timeout", "600",
+                            "--header-timeout", "600"]).start()
     try:
         body = cube_obj(50, 2000001)
         st, p = declare(d, "/v1/meshes", "application/octet-stream",
