@@ -7,8 +7,11 @@
  *                    [--replicates B,F,R] [--max-causes N] [--next B[,NEW]]
  *   millsim virtual-lab --effect NAME[,NAME...] [--params k=v,...] --seed N
  *                    --out set.json --truth truth.json [--mill M]
- *                    [--observables a,b] [--next report.json [--append
- *                    set.json]] [window, --jobs and --cache flags]
+ *                    [--observables a,b] [--conditions N] [--next
+ *                    report.json [--append set.json]] [size options:
+ *                    --powder F --times --sizes --passing-noise
+ *                    --x50-noise --material given|fitted, vlab_size.c]
+ *                    [window, --jobs and --cache flags]
  *
  * Both follow the daemon's path: the set is parsed by gap_json.c, the DEM
  * runs come from gap_plan_make() / gap_vlab_plan_truth(), exactly the jobs
@@ -33,6 +36,7 @@
 #include "millsim/dem/millsim.h"
 #include "runcache.h"
 #include "runpool.h"
+#include "vlab_size.h"
 #include "millsim/util/pathname.h"
 
 struct windows {
@@ -532,6 +536,7 @@ struct vlab_args {
     long long seed;
     struct gap_truth t;
     unsigned mask;
+    struct vlab_size size;
 };
 
 static int vlab_help(void)
@@ -539,8 +544,11 @@ static int vlab_help(void)
     printf("usage: millsim virtual-lab --effect NAME[,NAME...] [--params "
            "k=v,...] --seed N\n"
            "         --out SET.json --truth TRUTH.json [--mill emax|planetary]"
-           "\n         [--observables a,b] [--next REPORT.json [--append "
-           "SET.json]]\n"
+           "\n         [--observables a,b] [--conditions N] [--next "
+           "REPORT.json [--append SET.json]]\n"
+           "         [--powder POWDER.json] [--times T,...] [--sizes X,...] "
+           "[--material given|fitted]\n"
+           "         [--passing-noise REL[,ABS]] [--x50-noise REL]\n"
            "         [--settle S] [--warmup S] [--measure S] [--floors "
            "W,M,R]\n"
            "         [--jobs N] [--threads N] [--cache DIR | --no-cache]\n\n"
@@ -551,8 +559,15 @@ static int vlab_help(void)
            "measures the next_experiments of a diagnosis report\ninstead "
            "(the same reality, another noise stream) and --append puts "
            "them\nafter the measurements of an earlier set.\n"
+           "Size data: psd and/or x50_um in --observables (the default of a "
+           "size effect)\nwith the reality's POWDER.json (any breakage form),"
+           " at --times (s, default\n60,300,1200) and --sizes (um, default "
+           "2,5,...,300), noise 0.02,0.002 in passing\nand 0.02 on an x50; "
+           "--material fitted leaves the material out of the set.\n"
            "effects: drive_losses, calorimetry_heat_loss, coolant_pump_heat,"
-           "\n  friction_mismatch, powder_damping, scale_factor\n");
+           "\n  friction_mismatch, powder_damping, scale_factor, "
+           "grinding_limit,\n  sizing_offset, capture_mismatch, "
+           "layer_cushioning\n");
     return CLI_EXIT_OK;
 }
 
@@ -597,7 +612,7 @@ static int observables_mask(const char *s, unsigned *mask)
         if (ob < 0)
             return cli_usage("--observables: unknown '%s' (power_w, "
                              "power_heat_w, temperature_series, "
-                             "collision_frequency_hz)",
+                             "collision_frequency_hz, x50_um, psd)",
                              t);
         *mask |= 1u << ob;
     }
@@ -621,13 +636,17 @@ static int vlab_args(int argc, char **argv, struct vlab_args *v)
             return r;
         if (!handled && (r = exec_flag(&a, &v->x, &handled)) != 0)
             return r;
+        if (!handled && (r = vlab_size_flag(&a, &v->size, &handled)) != 0)
+            return r;
         if (!handled && (r = vlab_flag(&a, v)) != 0)
             return r;
     }
     if (v->effects == NULL || parse_effects(v->effects, &v->t) != 0)
         return cli_usage("--effect: required, one to %d of drive_losses, "
                          "calorimetry_heat_loss, coolant_pump_heat, "
-                         "friction_mismatch, powder_damping, scale_factor",
+                         "friction_mismatch, powder_damping, scale_factor, "
+                         "grinding_limit, sizing_offset, capture_mismatch, "
+                         "layer_cushioning",
                          GAP_COMBO_MAX);
     if (v->seed < 0 || v->out == NULL || v->truth == NULL)
         return cli_usage("virtual-lab: --seed, --out and --truth are required");
@@ -641,7 +660,8 @@ static int vlab_args(int argc, char **argv, struct vlab_args *v)
         return CLI_EXIT_USAGE;
     for (int j = 0; !v->observables && j < v->t.n; j++)
         v->mask |= gap_vlab_default_observables(v->t.effect[j]);
-    return 0;
+    /* With --next the report's items are the observables. */
+    return vlab_size_check(&v->size, v->next ? 0u : v->mask, v->next != NULL);
 }
 
 /* The design: the mill's grid, or a report's next_experiments. */
@@ -654,12 +674,9 @@ static int vlab_design(const struct vlab_args *v, struct gap_set *set)
     char msg[256];
     int rc;
 
-    if (v->next == NULL) {
-        if (gap_vlab_design_mill(set, v->mill ? v->mill : "emax", v->mask, &t,
-                                 msg, sizeof msg) != MS_OK)
-            return cli_usage("virtual-lab: %s", msg);
-        return 0;
-    }
+    if (v->next == NULL)
+        return vlab_size_design(&v->size, v->mill ? v->mill : "emax", v->mask,
+                                &t, set);
     if (v->mill || v->observables)
         return cli_usage("--next: the report gives the conditions and "
                          "observables (no --mill, --observables)");
@@ -727,6 +744,7 @@ int cli_cmd_virtual_lab(int argc, char **argv)
     }
     rc = CLI_EXIT_FAIL;
     gap_vlab_noise_defaults(&nz);
+    vlab_size_noise(&v.size, &nz);
     /* --next: another noise stream than the set's own (seed) */
     uint64_t noise_seed = (uint64_t)v.seed + (v.next ? 7919u : 0u);
     if (gap_vlab_fill_truth(&set, &v.t, &plan, res, &nz, noise_seed, msg,
@@ -734,11 +752,15 @@ int cli_cmd_virtual_lab(int argc, char **argv)
         cli_fail("virtual-lab: %s", msg);
         goto out;
     }
+    vlab_size_finish(&v.size, &set);
     snprintf(set.name, sizeof set.name, "virtual lab, seed %lld", v.seed);
     if ((rc = vlab_output(&v, &set)) != 0)
         goto out;
     json_t *js = gap_json_set_to(&set);
     json_t *jt = gap_json_truth_multi_to(&v.t, (uint64_t)v.seed, set.name);
+    json_t *jm = vlab_size_truth(&v.size, v.next ? 0u : v.mask);
+    if (jm != NULL)
+        json_object_set_new(jt, "material", jm);
     int w1 = write_json(v.out, js), w2 = write_json(v.truth, jt);
     json_decref(js);
     json_decref(jt);

@@ -437,8 +437,7 @@ bad:
     return -1;
 }
 
-/* The set's powder as grind_json_powder() reads it. */
-static json_t *powder_to(const struct grind_powder *p)
+json_t *gap_json_powder_to(const struct grind_powder *p)
 {
     json_t *o = json_object(), *feed = json_object();
     json_t *x = json_array(), *q = json_array();
@@ -472,6 +471,26 @@ static json_t *powder_to(const struct grind_powder *p)
                             json_real(p->breakage.x_wmin_j_m_per_kg));
         json_object_set_new(o, "breakage", b);
     }
+    if (p->breakage.model == GRIND_CHO_AUSTIN && isfinite(p->breakage.a) &&
+        isfinite(p->breakage.m) && isfinite(p->breakage.c_j_per_g))
+        json_object_set_new(o, "breakage",
+                            json_pack("{s:s,s:f,s:f,s:f}", "model",
+                                      "cho_austin", "a", p->breakage.a, "m",
+                                      p->breakage.m, "c_j_per_g",
+                                      p->breakage.c_j_per_g));
+    /* Austin's breakage function, when it is not the default. */
+    if ((isfinite(p->bfun.phi) && p->bfun.phi != GRIND_BFUN_PHI) ||
+        (isfinite(p->bfun.gamma) && p->bfun.gamma != GRIND_BFUN_GAMMA) ||
+        (isfinite(p->bfun.beta) && p->bfun.beta != GRIND_BFUN_BETA)) {
+        json_t *f = json_object();
+        if (isfinite(p->bfun.phi))
+            json_object_set_new(f, "phi", json_real(p->bfun.phi));
+        if (isfinite(p->bfun.gamma))
+            json_object_set_new(f, "gamma", json_real(p->bfun.gamma));
+        if (isfinite(p->bfun.beta))
+            json_object_set_new(f, "beta", json_real(p->bfun.beta));
+        json_object_set_new(o, "breakage_function", f);
+    }
     return o;
 }
 
@@ -481,7 +500,7 @@ json_t *gap_json_set_to(const struct gap_set *set)
 
     json_object_set_new(root, "name", json_string(set->name));
     if (set->has_powder)
-        json_object_set_new(root, "powder", powder_to(&set->powder));
+        json_object_set_new(root, "powder", gap_json_powder_to(&set->powder));
     for (size_t i = 0; i < set->n; i++) {
         const struct gap_measurement *m = &set->m[i];
         json_t *o = json_object();

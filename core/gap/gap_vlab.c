@@ -368,25 +368,38 @@ static ms_err fill_size(const struct gap_set *set, struct gap_measurement *m,
     return MS_OK;
 }
 
-ms_err gap_vlab_add_psd(struct gap_set *set, const struct grind_powder *powder,
-                        const double *times, int ntimes, const double *sizes,
-                        int nsizes, int keep, char *msg, size_t msglen)
+ms_err gap_vlab_add_size(struct gap_set *set, const struct grind_powder *powder,
+                         enum gap_observable obs, const double *times,
+                         int ntimes, const double *sizes, int nsizes, int keep,
+                         char *msg, size_t msglen)
 {
     struct grind_powder p = *powder;
     struct gap_set add, out;
     size_t first[GAP_MEAS_MAX], nc = 0, k = 0;
+    int psd = obs == GAP_OBS_PSD;
     ms_err err;
 
-    if (grind_powder_check(&p, 0, msg, msglen) != 0)
-        return MS_EINVAL;
-    if (ntimes < 1 || ntimes > 16 || nsizes < 2 || nsizes > GAP_PSD_MAX) {
-        snprintf(msg, msglen, "psd: 1 to 16 times and 2 to %d sizes",
-                 GAP_PSD_MAX);
+    if (!gap_observable_is_size(obs)) {
+        snprintf(msg, msglen, "observable: psd or x50_um");
         return MS_EINVAL;
     }
-    for (int j = 0; j < nsizes; j++)
-        if (!(sizes[j] > 0.0) || (j > 0 && !(sizes[j] > sizes[j - 1]))) {
+    if (grind_powder_check(&p, 1, msg, msglen) != 0)
+        return MS_EINVAL;
+    if (ntimes < 1 || ntimes > 16 ||
+        (psd && (nsizes < 2 || nsizes > GAP_PSD_MAX))) {
+        snprintf(msg, msglen, "%s: 1 to 16 times and 2 to %d sizes",
+                 psd ? "psd" : "x50_um", GAP_PSD_MAX);
+        return MS_EINVAL;
+    }
+    for (int j = 0; psd && j < nsizes; j++)
+        if (!(sizes[j] > 0.0 && isfinite(sizes[j])) ||
+            (j > 0 && !(sizes[j] > sizes[j - 1]))) {
             snprintf(msg, msglen, "sizes_um[%d]: sizes > 0, increasing", j);
+            return MS_EINVAL;
+        }
+    for (int t = 0; t < ntimes; t++)
+        if (!(times[t] >= 0.0 && isfinite(times[t]))) {
+            snprintf(msg, msglen, "times[%d]: a time >= 0 (s)", t);
             return MS_EINVAL;
         }
     for (size_t i = 0; i < set->n; i++) {
@@ -399,27 +412,24 @@ ms_err gap_vlab_add_psd(struct gap_set *set, const struct grind_powder *powder,
     }
     err = gap_set_init(&add, nc * (size_t)ntimes);
     if (err != MS_OK) {
-        snprintf(msg, msglen, "psd: too many measurements");
+        snprintf(msg, msglen, "%s: too many measurements",
+                 psd ? "psd" : "x50_um");
         return err;
     }
     for (size_t c = 0; c < nc; c++)
         for (int t = 0; t < ntimes; t++, k++) {
             struct gap_measurement *m = &add.m[k];
-            if (!(times[t] >= 0.0 && isfinite(times[t]))) {
-                gap_set_cleanup(&add);
-                snprintf(msg, msglen, "times[%d]: a time >= 0 (s)", t);
-                return MS_EINVAL;
-            }
             m->spec = set->m[first[c]].spec;
             m->chambers = set->m[first[c]].chambers;
-            m->observable = GAP_OBS_PSD;
+            m->observable = obs;
             m->t_grind_s = times[t];
-            m->n_sizes = (size_t)nsizes;
-            for (int j = 0; j < nsizes; j++) {
+            m->n_sizes = psd ? (size_t)nsizes : 0;
+            for (int j = 0; psd && j < nsizes; j++) {
                 m->sizes_um[j] = sizes[j];
                 m->sigma_passing[j] = 0.02;
             }
-            snprintf(m->id, sizeof m->id, "s%02zu-t%.0f", c + 1, times[t]);
+            snprintf(m->id, sizeof m->id, "%c%02zu-t%.0f", psd ? 's' : 'm',
+                     c + 1, times[t]);
         }
     if (keep) {
         err = gap_set_concat(set, &add, &out, msg, msglen);
@@ -431,10 +441,33 @@ ms_err gap_vlab_add_psd(struct gap_set *set, const struct grind_powder *powder,
         snprintf(out.name, sizeof out.name, "%s", set->name);
     }
     out.has_powder = 1;
-    out.powder = *powder;
+    out.powder = p;
     gap_set_cleanup(set);
     *set = out;
     return MS_OK;
+}
+
+ms_err gap_vlab_add_psd(struct gap_set *set, const struct grind_powder *powder,
+                        const double *times, int ntimes, const double *sizes,
+                        int nsizes, int keep, char *msg, size_t msglen)
+{
+    return gap_vlab_add_size(set, powder, GAP_OBS_PSD, times, ntimes, sizes,
+                             nsizes, keep, msg, msglen);
+}
+
+void gap_vlab_material_fitted(struct gap_set *set)
+{
+    /* The diagnosis' own form with its parameters unknown: gap_size.c
+     * then fits f_mat and x W_m,min (docs/gap.md#robustness), with
+     * Austin's default breakage function. */
+    set->powder.breakage = (struct grind_breakage){.model = GRIND_VOGEL_PEUKERT,
+                                                   .f_mat_kg_per_j_m = NAN,
+                                                   .x_wmin_j_m_per_kg = NAN,
+                                                   .a = NAN,
+                                                   .m = NAN,
+                                                   .c_j_per_g = NAN};
+    set->powder.bfun =
+        (struct grind_bfun){GRIND_BFUN_PHI, GRIND_BFUN_GAMMA, GRIND_BFUN_BETA};
 }
 
 ms_err gap_vlab_fill_truth(struct gap_set *set, const struct gap_truth *truth,

@@ -50,6 +50,11 @@ int gap_json_opts_from(const json_t *o, struct gap_opts *out,
  * requests compare to find the same diagnosis. New reference. */
 json_t *gap_json_opts_to(const struct gap_opts *o);
 
+/* A powder as grind_json_powder() reads it: breakage (either form) when
+ * its parameters are finite, breakage_function when not the default.
+ * New reference. */
+json_t *gap_json_powder_to(const struct grind_powder *p);
+
 /* The virtual lab's truth record (new reference). */
 json_t *gap_json_truth_to(enum gap_effect e, const double *params,
                           uint64_t seed, const char *set_name);

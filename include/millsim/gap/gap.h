@@ -611,6 +611,29 @@ MS_MUST_CHECK ms_err gap_vlab_add_psd(struct gap_set *set,
                                       char *msg, size_t msglen);
 
 /*
+ * As gap_vlab_add_psd() for observable obs (GAP_OBS_PSD, or GAP_OBS_X50:
+ * one x50 per time, sizes unused, ids "m<condition>-t<seconds>"). The
+ * powder, with any breakage form and breakage function core/grind has,
+ * is the reality's material: gap_vlab_fill_truth() grinds it.
+ * MS_EINVAL + message for a bad observable, powder, time or size list.
+ */
+MS_MUST_CHECK ms_err gap_vlab_add_size(struct gap_set *set,
+                                       const struct grind_powder *powder,
+                                       enum gap_observable obs,
+                                       const double *times, int ntimes,
+                                       const double *sizes, int nsizes,
+                                       int keep, char *msg, size_t msglen);
+
+/*
+ * After gap_vlab_fill_truth(): the set's powder states no material (the
+ * diagnosis' Vogel-Peukert form, parameters NAN, Austin's default
+ * breakage function), so that the diagnosis fits it. With a reality of
+ * another breakage form or breakage function this is the robustness case
+ * of docs/gap.md; the reality's material stays with the caller.
+ */
+void gap_vlab_material_fitted(struct gap_set *set);
+
+/*
  * The measurements of a next-experiments list as a design for the virtual
  * lab (values empty, ids "x01-..."), ready for gap_vlab_plan_truth() and
  * gap_vlab_fill_truth(); series read every 60 s for their duration.
