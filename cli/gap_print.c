@@ -143,6 +143,27 @@ static void print_next(FILE *f, const struct gap_next *nx)
                 nx->runs.n_conditions == 1 ? "" : "s");
 }
 
+static void print_material(FILE *f, const struct gap_report *r)
+{
+    if (r->material == 1)
+        fprintf(f,
+                "material: given (f_mat %.4g kg/(J m), x W_min %.4g J m/kg)\n",
+                r->f_mat_kg_per_j_m, r->x_wmin_j_m_per_kg);
+    if (r->material != 2)
+        return;
+    fprintf(f,
+            "material: fitted, f_mat %.4g +- %.2g kg/(J m), x W_min %.4g +- "
+            "%.2g J m/kg; fit chi2 %.1f for %d dof, p = %.2g -> %s\n",
+            r->f_mat_kg_per_j_m, r->f_mat_stderr, r->x_wmin_j_m_per_kg,
+            r->x_wmin_stderr, r->material_chi2, r->material_dof, r->material_p,
+            r->material_poor ? "poor" : "ok");
+    if (r->material_poor)
+        fprintf(f, "  The breakage form the diagnosis assumes (Vogel-Peukert) "
+                   "does not fit the size data: the material may break "
+                   "otherwise, or an effect is there; the size data's "
+                   "causes rest on that form.\n");
+}
+
 void gap_print_report(FILE *f, const struct gap_set *set,
                       const struct gap_report *r)
 {
@@ -154,6 +175,7 @@ void gap_print_report(FILE *f, const struct gap_set *set,
             r->cause >= 0 ? gap_effect_name((enum gap_effect)r->cause)
                           : "none");
     print_compound(f, r);
+    print_material(f, r);
     fprintf(f, "held out (%s, %d folds): rms %.4f -> %.4f, shrink %.0f %%\n",
             r->holdout_given ? "given" : "leave-one-group-out", r->n_folds,
             r->rms_before, r->rms_after, 100.0 * r->shrink);

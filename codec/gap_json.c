@@ -682,6 +682,11 @@ json_t *gap_json_report_to(const struct gap_report *r)
             json_object_set_new(mat, "x_wmin_stderr", num(r->x_wmin_stderr));
             json_object_set_new(mat, "correlation",
                                 num(r->material_correlation));
+            json_object_set_new(mat, "chi2", num(r->material_chi2));
+            json_object_set_new(mat, "dof", json_integer(r->material_dof));
+            json_object_set_new(mat, "p", num(r->material_p));
+            json_object_set_new(mat, "fit",
+                                json_string(r->material_poor ? "poor" : "ok"));
         }
         json_object_set_new(root, "material", mat);
     }

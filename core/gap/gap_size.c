@@ -45,6 +45,7 @@
 #include <string.h>
 
 #include "millsim/grind/grind_fit.h"
+#include "stats.h"
 
 /* The cache of a condition: the kinetics at all its grinding times for
  * the last SIZE_CACHE_N (active_factor, x_lim_um) pairs, round robin. A
@@ -63,6 +64,11 @@ struct gap_size_cache {
     double t[GRIND_MAX_TIMES];
     int next;
     struct size_entry e[SIZE_CACHE_N];
+    /* The DEM's error (size_dem): the kinetics under the neutral state at
+     * every time t and t (1 + delta) (dem_time), computed once. */
+    int ntdem, dem_done, dem_ok;
+    double tdem[GRIND_MAX_TIMES];
+    struct grind_report dem_rep;
 };
 
 void gap_size_cache_free(struct gap_cond *conds, size_t nc)
@@ -83,6 +89,23 @@ int gap_set_has_size(const struct gap_set *set)
         if (gap_observable_is_size(set->m[i].observable))
             return 1;
     return 0;
+}
+
+/* The relative standard error of a condition's collision rates, the
+ * level of its spectra (the calibrated CF error of gap_conds_load). */
+static double dem_rel(const struct gap_cond *cd)
+{
+    return isfinite(cd->cf_se_rel) && cd->cf_se_rel > 0.0 ? cd->cf_se_rel : 0.0;
+}
+
+/* The grinding time that stands for the DEM's error on the kinetics: the
+ * batch grinding equation depends on the rates only through S_i t, and
+ * every S_i is linear in the collision rates (docs/grinding.md), so rates
+ * (1 + delta) x the simulated ones give the products of time t (1 +
+ * delta). */
+static double dem_time(double t, double delta)
+{
+    return t * (1.0 + delta);
 }
 
 ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
@@ -150,10 +173,18 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
             }
         }
         struct gap_size_cache *sc = c->size_cache;
+        double tt[2] = {m->t_grind_s, dem_time(m->t_grind_s, dem_rel(c))};
         while (k < sc->ntimes && sc->t[k] != m->t_grind_s)
             k++;
         if (k == sc->ntimes && k < GRIND_MAX_TIMES)
             sc->t[sc->ntimes++] = m->t_grind_s;
+        for (int j = 0; j < 2 && dem_rel(c) > 0.0; j++) {
+            k = 0;
+            while (k < sc->ntdem && sc->tdem[k] != tt[j])
+                k++;
+            if (k == sc->ntdem && k < GRIND_MAX_TIMES)
+                sc->tdem[sc->ntdem++] = tt[j];
+        }
     }
 out:
     free(need);
@@ -188,7 +219,8 @@ static double limit_factor(double size_um, const void *ctx)
 
 static int size_direct(const struct gap_set *set, const struct gap_cond *cd,
                        const struct gap_measurement *m,
-                       const struct gap_state *s, double *q, double *x50_um);
+                       const struct gap_state *s, double t, double *q,
+                       double *x50_um);
 
 /* The kinetics of cd under s at time t from its cache: *r and the index
  * of t in it; 0, or -1 when t is not cached or the kinetics fail. */
@@ -229,15 +261,16 @@ static int cached(const struct gap_set *set, const struct gap_cond *cd,
     return 0;
 }
 
-int gap_size_model(const struct gap_set *set, const struct gap_cond *cd,
+/* gap_size_model at grinding time t instead of the measurement's. */
+static int size_at(const struct gap_set *set, const struct gap_cond *cd,
                    const struct gap_measurement *m, const struct gap_state *s,
-                   double *q, double *x50_um)
+                   double t, double *q, double *x50_um)
 {
     const struct grind_report *cr;
     int it;
 
     if (cd->has_mill && set->has_powder && s->size_factor > 0.0 &&
-        cd->size_cache && cached(set, cd, s, m->t_grind_s, &cr, &it) == 0) {
+        cd->size_cache && cached(set, cd, s, t, &cr, &it) == 0) {
         double k = s->size_factor;
         for (size_t j = 0; q && j < m->n_sizes; j++) {
             double v = grind_passing_at(cr, &cr->psd[it], m->sizes_um[j] / k);
@@ -246,18 +279,77 @@ int gap_size_model(const struct gap_set *set, const struct gap_cond *cd,
         *x50_um = k * cr->psd[it].x50_um;
         return 0;
     }
-    return size_direct(set, cd, m, s, q, x50_um);
+    return size_direct(set, cd, m, s, t, q, x50_um);
 }
 
-/* gap_size_model without a cache. */
+int gap_size_model(const struct gap_set *set, const struct gap_cond *cd,
+                   const struct gap_measurement *m, const struct gap_state *s,
+                   double *q, double *x50_um)
+{
+    return size_at(set, cd, m, s, m->t_grind_s, q, x50_um);
+}
+
+/* Index of t in the DEM list of c, or -1. */
+static int dem_index(const struct gap_size_cache *c, double t)
+{
+    for (int k = 0; k < c->ntdem; k++)
+        if (c->tdem[k] == t)
+            return k;
+    return -1;
+}
+
+/*
+ * The DEM's own error on the model of *m: the change of the neutral
+ * kinetics for rates 1 + delta x the simulated ones (dem_time), delta the
+ * condition's calibrated relative error of its collision rates — per
+ * size into sq (psd) and in ln x50 into *sx. Evaluated once, under the
+ * neutral state, so that every candidate is weighed with the same sigma.
+ * 0, or -1 (nothing written) when there is no such error.
+ */
+static int size_dem(const struct gap_set *set, const struct gap_cond *cd,
+                    const struct gap_measurement *m, double *sq, double *sx)
+{
+    struct gap_size_cache *c = cd->size_cache;
+    struct grind_adjust adj;
+    struct gap_state s;
+    char msg[256];
+    int i0, i1;
+
+    if (c == NULL || !cd->has_mill || !set->has_powder || !(dem_rel(cd) > 0.0))
+        return -1;
+    if (!c->dem_done) {
+        gap_state_neutral(&s);
+        adjust_of(&s, limit_factor, &adj);
+        c->dem_done = 1;
+        c->dem_ok =
+            grind_run_adjusted(&set->powder, &cd->mill, &adj, c->tdem, c->ntdem,
+                               NAN, &c->dem_rep, msg, sizeof msg) == 0;
+    }
+    i0 = dem_index(c, m->t_grind_s);
+    i1 = dem_index(c, dem_time(m->t_grind_s, dem_rel(cd)));
+    if (!c->dem_ok || i0 < 0 || i1 < 0)
+        return -1;
+    const struct grind_report *r = &c->dem_rep;
+    for (size_t j = 0; sq && j < m->n_sizes; j++) {
+        double a = grind_passing_at(r, &r->psd[i0], m->sizes_um[j]);
+        double b = grind_passing_at(r, &r->psd[i1], m->sizes_um[j]);
+        sq[j] = isfinite(a) && isfinite(b) ? fabs(b - a) : 0.0;
+    }
+    double x0 = r->psd[i0].x50_um, x1 = r->psd[i1].x50_um;
+    *sx = x0 > 0.0 && x1 > 0.0 ? fabs(log(x1 / x0)) : 0.0;
+    return 0;
+}
+
+/* size_at without a cache. */
 static int size_direct(const struct gap_set *set, const struct gap_cond *cd,
                        const struct gap_measurement *m,
-                       const struct gap_state *s, double *q, double *x50_um)
+                       const struct gap_state *s, double t, double *q,
+                       double *x50_um)
 {
     struct grind_adjust adj;
     struct grind_report *r;
     char msg[256];
-    double t = m->t_grind_s, k = s->size_factor;
+    double k = s->size_factor;
     int rc = -1;
 
     if (!cd->has_mill || !set->has_powder || !(k > 0.0))
@@ -304,20 +396,25 @@ size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
                       const struct gap_measurement *m,
                       const struct gap_state *s, double *z, struct gap_mres *r)
 {
-    double q[GAP_PSD_MAX], x50s = NAN, xm, sl;
-    int ok =
-        gap_size_model(set, cd, m, s, m->observable == GAP_OBS_PSD ? q : NULL,
-                       &x50s) == 0 &&
-        isfinite(x50s) && x50s > 0.0;
+    double q[GAP_PSD_MAX], sq[GAP_PSD_MAX], x50s = NAN, sx = 0.0, xm, sl;
+    double *qp = m->observable == GAP_OBS_PSD ? q : NULL;
+    int ok = gap_size_model(set, cd, m, s, qp, &x50s) == 0 && isfinite(x50s) &&
+             x50s > 0.0;
+    /* The DEM's own error (size_dem), added in quadrature to the
+     * measurement's sigma (first-order propagation, GUM, JCGM 100:2008,
+     * §5.1.2). */
+    int dem = ok && size_dem(set, cd, m, qp ? sq : NULL, &sx) == 0;
 
     if (m->observable == GAP_OBS_X50) {
         xm = m->value;
         sl = m->sigma / m->value;
     } else {
-        double slope = NAN, sq = NAN;
-        xm = psd_x50(m, &slope, &sq);
-        sl = isfinite(xm) && slope > 0.0 ? sq / slope : 1.0;
+        double slope = NAN, sqx = NAN;
+        xm = psd_x50(m, &slope, &sqx);
+        sl = isfinite(xm) && slope > 0.0 ? sqx / slope : 1.0;
     }
+    if (dem)
+        sl = hypot(sl, sx);
     double lr = ok && isfinite(xm) ? log(xm / x50s) : ok ? 0.0 : SIZE_FAIL_LOG;
     r->level = lr;
     r->sigma_log = sl;
@@ -331,7 +428,8 @@ size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
         return 1;
     }
     for (size_t j = 0; j < m->n_sizes; j++)
-        z[j] = ok ? (m->passing[j] - q[j]) / m->sigma_passing[j]
+        z[j] = ok ? (m->passing[j] - q[j]) /
+                        hypot(m->sigma_passing[j], dem ? sq[j] : 0.0)
                   : SIZE_FAIL_LOG / 0.01;
     r->nz = m->n_sizes;
     return m->n_sizes;
@@ -378,6 +476,34 @@ static void fit_meas(const struct gap_set *set, const struct gap_measurement *m,
     }
 }
 
+/* How well the fitted material (now in set->powder) fits the training
+ * size data on the raw DEM: chi^2 of their residuals, whose sigmas carry
+ * the DEM's own error as the diagnosis' do (gap_size_resid), and its
+ * degrees of freedom (rows - 2 material parameters). */
+static void material_quality(const struct gap_set *set,
+                             const struct gap_cond *conds, const size_t *mc,
+                             const unsigned char *mask, struct gap_report *rep)
+{
+    struct gap_state s;
+    struct gap_mres r;
+    double z[GAP_PSD_MAX], chi2 = 0.0;
+    int rows = 0;
+
+    gap_state_neutral(&s);
+    for (size_t i = 0; i < set->n; i++) {
+        const struct gap_measurement *m = &set->m[i];
+        if (!gap_observable_is_size(m->observable) || !mask[i])
+            continue;
+        size_t nz = gap_size_resid(set, &conds[mc[i]], m, &s, z, &r);
+        for (size_t k = 0; k < nz; k++)
+            chi2 += z[k] * z[k];
+        rows += (int)nz;
+    }
+    rep->material_chi2 = chi2;
+    rep->material_dof = rows - 2;
+    rep->material_p = stats_chi2_sf(chi2, rows - 2);
+}
+
 ms_err gap_size_material(struct gap_set *set, const struct gap_cond *conds,
                          const size_t *mc, const unsigned char *mask,
                          struct gap_report *rep, char *msg, size_t msglen)
@@ -395,6 +521,8 @@ ms_err gap_size_material(struct gap_set *set, const struct gap_cond *conds,
     rep->f_mat_kg_per_j_m = rep->x_wmin_j_m_per_kg = NAN;
     rep->f_mat_stderr = rep->x_wmin_stderr = NAN;
     rep->material_correlation = NAN;
+    rep->material_chi2 = rep->material_p = NAN;
+    rep->material_dof = rep->material_poor = 0;
     if (!gap_set_has_size(set))
         return MS_OK;
     if (!set->has_powder) {
@@ -462,6 +590,8 @@ ms_err gap_size_material(struct gap_set *set, const struct gap_cond *conds,
     rep->f_mat_stderr = fr.f_mat_stderr;
     rep->x_wmin_stderr = fr.x_wmin_stderr;
     rep->material_correlation = fr.correlation;
+    material_quality(set, conds, mc, mask, rep);
+    rep->material_poor = fr.dof > 0 && rep->material_p < GAP_MATERIAL_P_POOR;
 out:
     free(mills);
     free(meas);

@@ -28,6 +28,7 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 void gap_vlab_noise_defaults(struct gap_vlab_noise *nz)
@@ -345,26 +346,46 @@ static ms_err fill_size(const struct gap_set *set, struct gap_measurement *m,
     for (size_t k = 0; k < m->n_sizes; k++)
         m->passing[k] = -1.0;
     gap_size_pseudo(set, &cd, s, m);
-    if (m->observable == GAP_OBS_X50) {
-        if (m->value == 1.0 && m->sigma == 1.0) {
-            snprintf(msg, msglen, "%s: the kinetics give no x50", m->id);
-            return MS_EINVAL;
-        }
-        m->sigma = nz->x50_rel * m->value;
-        m->value *= 1.0 + nz->x50_rel * gap_rng_normal(rng);
-        return MS_OK;
+    if (m->observable == GAP_OBS_X50 && m->value == 1.0 && m->sigma == 1.0) {
+        snprintf(msg, msglen, "%s: the kinetics give no x50", m->id);
+        return MS_EINVAL;
     }
     if (m->n_sizes > 0 && m->passing[0] < 0.0) {
         snprintf(msg, msglen, "%s: the kinetics failed (powder, spectra)",
                  m->id);
         return MS_EINVAL;
     }
+    /* The reality's own DEM error, stated in sigma as for power: the
+     * products of rates 1 + delta x its own (the time t (1 + delta),
+     * gap_size.c), delta its collision frequency's relative error capped
+     * at dem_rel_max. */
+    struct gap_measurement *m2 = malloc(sizeof *m2);
+    double delta =
+        fmin(nz->dem_rel_max,
+             isfinite(x->stderr_.collision_frequency_hz) &&
+                     x->collision_frequency_hz > 0.0
+                 ? x->stderr_.collision_frequency_hz / x->collision_frequency_hz
+                 : 0.0);
+    if (m2 == NULL)
+        return MS_ENOMEM;
+    *m2 = *m;
+    m2->t_grind_s = m->t_grind_s * (1.0 + delta);
+    gap_size_pseudo(set, &cd, s, m2);
+    if (m->observable == GAP_OBS_X50) {
+        double v = m->value;
+        m->sigma = hypot(nz->x50_rel * v, v * log(m2->value / v));
+        m->value *= 1.0 + nz->x50_rel * gap_rng_normal(rng);
+        free(m2);
+        return MS_OK;
+    }
     for (size_t k = 0; k < m->n_sizes; k++) {
         double sg = fmax(nz->passing_rel * m->passing[k], nz->passing_abs);
         double q = m->passing[k] + sg * gap_rng_normal(rng);
+        double dem = m2->passing[k] - m->passing[k];
         m->passing[k] = fmin(1.0, fmax(0.0, q));
-        m->sigma_passing[k] = sg;
+        m->sigma_passing[k] = hypot(sg, dem);
     }
+    free(m2);
     return MS_OK;
 }
 

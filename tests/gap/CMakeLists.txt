@@ -144,6 +144,17 @@ if(TARGET millsim AND NOT MS_SANITIZE)
                        ENVIRONMENT
                        "XDG_CACHE_HOME=${CMAKE_CURRENT_BINARY_DIR}/size-cache")
 endif()
+# The virtual lab's size options and the robustness case through the
+# commands (issue 22): five four-condition sets, 0.1 s windows; the
+# diagnosis' 20 runs are shared through the run cache.
+if(TARGET millsim AND NOT MS_SANITIZE)
+  add_test(NAME gap_cli_vlab_size
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/test_cli_vlab_size.sh
+                   $<TARGET_FILE:millsim> ${CMAKE_CURRENT_BINARY_DIR}/vlab-size)
+  set_tests_properties(gap_cli_vlab_size PROPERTIES LABELS "gap;cli"
+                       TIMEOUT 600 ENVIRONMENT
+                       "XDG_CACHE_HOME=${CMAKE_CURRENT_BINARY_DIR}/vlab-size-cache")
+endif()
 # Issue 14 through the commands: two hidden effects named, the cache
 # (a warm cache gives the report byte for byte, cached results equal
 # serial runs, a killed run leaves whole entries) and the next experiments

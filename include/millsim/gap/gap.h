@@ -459,6 +459,15 @@ struct gap_report {
     int material;
     double f_mat_kg_per_j_m, x_wmin_j_m_per_kg;
     double f_mat_stderr, x_wmin_stderr, material_correlation;
+    /* material 2: how well the diagnosis' breakage form (Vogel-Peukert,
+     * Austin's default breakage function) fits the training size data on
+     * the raw DEM: chi^2, its degrees of freedom and p (NAN otherwise).
+     * material_poor 1 when p < GAP_MATERIAL_P_POOR: the form is not the
+     * material's, or an effect is there; either way what the size data
+     * say about effects rests on a form that does not fit them
+     * (docs/gap.md#robustness). */
+    double material_chi2, material_p;
+    int material_dof, material_poor;
     /* compound cause: causes[0] is the cause (n_causes 0 when the cause is
      * none); the shrink below is that of the whole combination */
     int n_causes;
@@ -518,6 +527,10 @@ void gap_next_cleanup(struct gap_next *next);
 /* ----------------------------------------------------------- virtual lab */
 
 /* Instrument noise of the virtual lab (standard deviations). */
+/* Below this p the material fit is poor (gap_report.material_poor): the
+ * 3.3 sigma of a one-sided normal tail. */
+#define GAP_MATERIAL_P_POOR 1e-3
+
 struct gap_vlab_noise {
     double power_rel, power_abs_w; /* power_w, power_heat_w */
     double cf_rel;                 /* collision_frequency_hz */
