@@ -479,8 +479,9 @@ ms_err gap_vlab_add_psd(struct gap_set *set, const struct grind_powder *powder,
 void gap_vlab_material_fitted(struct gap_set *set)
 {
     /* The diagnosis' own form with its parameters unknown: gap_size.c
-     * then fits f_mat and x W_m,min (docs/gap.md#robustness), with
-     * Austin's default breakage function. */
+     * then fits f_mat and x W_m,min
+     * (docs/gap.md#robustness-another-breakage-form), with Austin's default
+     * breakage function. */
     set->powder.breakage = (struct grind_breakage){.model = GRIND_VOGEL_PEUKERT,
                                                    .f_mat_kg_per_j_m = NAN,
                                                    .x_wmin_j_m_per_kg = NAN,

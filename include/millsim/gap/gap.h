@@ -465,7 +465,7 @@ struct gap_report {
      * material_poor 1 when p < GAP_MATERIAL_P_POOR: the form is not the
      * material's, or an effect is there; either way what the size data
      * say about effects rests on a form that does not fit them
-     * (docs/gap.md#robustness). */
+     * (docs/gap.md#robustness-another-breakage-form). */
     double material_chi2, material_p;
     int material_dof, material_poor;
     /* compound cause: causes[0] is the cause (n_causes 0 when the cause is
