@@ -13,10 +13,9 @@
  * x_lim_um cuts S_i off below it, cushion_um makes SE per event eta SE
  * (eta = 1 / (1 + L / L_c)), size_factor is the instrument's reading
  * of sizes (the passing read at size x is the true passing at x /
- * size_factor, the x50 read is size_factor x the true one). A state with
- * friction or restitution set reads the spectra of the condition's
- * re-runs, interpolated in the parameter (state_mill), so the DEM effects
- * act on the size data as on power.
+ * size_factor, the x50 read is size_factor x the true one). The DEM
+ * effects' re-runs carry no spectra into the diagnosis: friction and
+ * restitution act on the size data through the baseline spectra only.
  *
  * Residuals. psd: one row per measured size, z_k = (Q_k - Q_model(x_k)) /
  * sigma_k, passing being a fraction in [0, 1]. x50_um: one row, ln(x50 /
@@ -56,18 +55,8 @@
 
 struct size_entry {
     int used, ok;
-    double active, xlim, cushion, friction, restitution;
+    double active, xlim, cushion;
     struct grind_report rep;
-};
-
-/* A DEM parameter axis of a condition's spectra: the baseline and the
- * re-runs of one kind (friction [0], restitution [1]), each the mean of
- * its replicates, sorted by value. */
-struct size_axis {
-    int n;
-    double x[GAP_AXIS_MAX];
-    int count[GAP_AXIS_MAX];
-    struct grind_mill mill[GAP_AXIS_MAX];
 };
 
 struct gap_size_cache {
@@ -80,7 +69,6 @@ struct gap_size_cache {
     int ntdem, dem_done, dem_ok;
     double tdem[GRIND_MAX_TIMES];
     struct grind_report dem_rep;
-    struct size_axis ax[2];
 };
 
 void gap_size_cache_free(struct gap_cond *conds, size_t nc)
@@ -118,150 +106,6 @@ static double dem_rel(const struct gap_cond *cd)
 static double dem_time(double t, double delta)
 {
     return t * (1.0 + delta);
-}
-
-/* Point of value x on axis a (added, zeroed, if new); NULL when full. */
-static struct grind_mill *axis_point(struct size_axis *a, double x)
-{
-    int i = 0;
-
-    while (i < a->n && a->x[i] != x)
-        i++;
-    if (i < a->n) {
-        a->count[i]++;
-        return &a->mill[i];
-    }
-    if (a->n == GAP_AXIS_MAX)
-        return NULL;
-    a->n++;
-    a->x[i] = x;
-    a->count[i] = 1;
-    memset(&a->mill[i], 0, sizeof a->mill[i]);
-    return &a->mill[i];
-}
-
-/* The friction and restitution axes of every condition with a cache:
- * its baseline mill at the baseline's value, and every re-run's spectra
- * (the mean of a value's replicates), sorted by value. */
-static ms_err load_axes(const struct gap_plan *plan,
-                        const struct ms_result *res, struct gap_cond *conds,
-                        char *msg, size_t msglen)
-{
-    for (size_t i = 0; i < plan->n_conditions; i++) {
-        struct gap_size_cache *sc = conds[i].size_cache;
-        if (sc == NULL)
-            continue;
-        double x[2] = {conds[i].base_mu, conds[i].base_e};
-        for (int w = 0; w < 2; w++) {
-            struct grind_mill *p = axis_point(&sc->ax[w], x[w]);
-            *p = conds[i].mill;
-        }
-    }
-    for (size_t r = 0; r < plan->n_runs; r++) {
-        const struct gap_run *run = &plan->runs[r];
-        struct gap_size_cache *sc = conds[run->condition].size_cache;
-        struct grind_mill m, *p;
-        char sub[200];
-        int w = run->kind == GAP_RUN_FRICTION      ? 0
-                : run->kind == GAP_RUN_RESTITUTION ? 1
-                                                   : -1;
-        if (sc == NULL || w < 0)
-            continue;
-        if (grind_mill_from_dem(&run->spec, &res[r], &m, sub, sizeof sub)) {
-            snprintf(msg, msglen, "run %zu: %s (size measurements need it)", r,
-                     sub);
-            return MS_EINVAL;
-        }
-        if ((p = axis_point(&sc->ax[w], run->value)) == NULL)
-            continue;
-        if (sc->ax[w].count[p - sc->ax[w].mill] == 1) {
-            *p = m;
-            continue;
-        }
-        for (int k = 0; k < GRIND_NCONTACT; k++)
-            for (int b = 0; b < MS_SPECTRUM_BINS; b++)
-                p->collisions_per_s[k][b] += m.collisions_per_s[k][b];
-        p->power_normal_w += m.power_normal_w;
-        p->power_total_w += m.power_total_w;
-    }
-    for (size_t i = 0; i < plan->n_conditions; i++) {
-        struct gap_size_cache *sc = conds[i].size_cache;
-        for (int w = 0; sc && w < 2; w++) {
-            struct size_axis *a = &sc->ax[w];
-            for (int j = 0; j < a->n; j++) {
-                double k = (double)a->count[j];
-                for (int q = 0; q < GRIND_NCONTACT && k > 1.0; q++)
-                    for (int b = 0; b < MS_SPECTRUM_BINS; b++)
-                        a->mill[j].collisions_per_s[q][b] /= k;
-                if (k > 1.0) {
-                    a->mill[j].power_normal_w /= k;
-                    a->mill[j].power_total_w /= k;
-                }
-            }
-            for (int j = 1; j < a->n; j++) /* insertion sort by value */
-                for (int q = j; q > 0 && a->x[q - 1] > a->x[q]; q--) {
-                    double tx = a->x[q];
-                    int tc = a->count[q];
-                    struct grind_mill tm = a->mill[q];
-                    a->x[q] = a->x[q - 1];
-                    a->count[q] = a->count[q - 1];
-                    a->mill[q] = a->mill[q - 1];
-                    a->x[q - 1] = tx;
-                    a->count[q - 1] = tc;
-                    a->mill[q - 1] = tm;
-                }
-        }
-    }
-    return MS_OK;
-}
-
-/*
- * The mill of cd under a state with friction or restitution set: its
- * spectra and powers interpolated piecewise-linearly in the parameter
- * between the re-runs that bracket it (linear extrapolation at the ends,
- * rates kept >= 0), as gap_model.c interpolates ln P and ln CF. The
- * baseline mill when the state sets neither or the axis has one point.
- */
-static const struct grind_mill *state_mill(const struct gap_cond *cd,
-                                           const struct gap_state *s,
-                                           struct grind_mill *buf)
-{
-    const struct size_axis *a = NULL;
-    double x = NAN;
-    int i = 0;
-
-    if (cd->size_cache && isfinite(s->friction)) {
-        a = &cd->size_cache->ax[0];
-        x = s->friction;
-    } else if (cd->size_cache && isfinite(s->restitution)) {
-        a = &cd->size_cache->ax[1];
-        x = s->restitution;
-    }
-    if (a == NULL || a->n < 2)
-        return &cd->mill;
-    while (i < a->n - 2 && x > a->x[i + 1])
-        i++;
-    double f = (x - a->x[i]) / (a->x[i + 1] - a->x[i]);
-    const struct grind_mill *m0 = &a->mill[i], *m1 = &a->mill[i + 1];
-    *buf = cd->mill;
-    for (int k = 0; k < GRIND_NCONTACT; k++)
-        for (int b = 0; b < MS_SPECTRUM_BINS; b++)
-            buf->collisions_per_s[k][b] =
-                fmax(0.0, m0->collisions_per_s[k][b] +
-                              f * (m1->collisions_per_s[k][b] -
-                                   m0->collisions_per_s[k][b]));
-    buf->power_normal_w =
-        fmax(0.0, m0->power_normal_w +
-                      f * (m1->power_normal_w - m0->power_normal_w));
-    buf->power_total_w = fmax(
-        0.0, m0->power_total_w + f * (m1->power_total_w - m0->power_total_w));
-    return buf;
-}
-
-/* Equal, NAN equal to NAN (a state's unset DEM parameters). */
-static int same(double a, double b)
-{
-    return a == b || (isnan(a) && isnan(b));
 }
 
 ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
@@ -342,7 +186,6 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
                 sc->tdem[sc->ntdem++] = tt[j];
         }
     }
-    err = load_axes(plan, res, conds, msg, msglen);
 out:
     free(need);
     return err;
@@ -396,9 +239,7 @@ static int cached(const struct gap_set *set, const struct gap_cond *cd,
         return -1;
     for (j = 0; j < SIZE_CACHE_N; j++)
         if (c->e[j].used && c->e[j].active == s->active_factor &&
-            c->e[j].xlim == s->x_lim_um && c->e[j].cushion == s->cushion_um &&
-            same(c->e[j].friction, s->friction) &&
-            same(c->e[j].restitution, s->restitution))
+            c->e[j].xlim == s->x_lim_um && c->e[j].cushion == s->cushion_um)
             break;
     if (j == SIZE_CACHE_N) {
         struct size_entry *e = &c->e[c->next];
@@ -408,12 +249,9 @@ static int cached(const struct gap_set *set, const struct gap_cond *cd,
         e->active = s->active_factor;
         e->xlim = s->x_lim_um;
         e->cushion = s->cushion_um;
-        e->friction = s->friction;
-        e->restitution = s->restitution;
-        struct grind_mill buf;
-        e->ok = grind_run_adjusted(&set->powder, state_mill(cd, s, &buf), &adj,
-                                   c->t, c->ntimes, NAN, &e->rep, msg,
-                                   sizeof msg) == 0;
+        e->ok =
+            grind_run_adjusted(&set->powder, &cd->mill, &adj, c->t, c->ntimes,
+                               NAN, &e->rep, msg, sizeof msg) == 0;
         j = (int)(e - c->e);
     }
     if (!c->e[j].ok)

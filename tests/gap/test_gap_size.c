@@ -339,8 +339,5 @@ int main(int argc, char **argv)
         test_unidentified(mills[m]);
         test_compound(mills[m]);
     }
-    /* A DEM effect seen in sizes only: the friction re-runs' spectra reach
-     * the kinetics (gap_size.c, state_mill). Emax only (cost). */
-    test_named("emax", GAP_EFFECT_FRICTION, NAN, GAP_LOC_INSIDE);
     return check_report();
 }
