@@ -41,6 +41,14 @@
  * costs one small solve. The re-run noise share of the new measurements is
  * subtracted as above.
  *
+ * THE MATERIAL. With the set's material fitted and A or B acting on size
+ * data, B refits the material as well (gap_next_mat.c): its two log
+ * parameters join u, the set's own gradient b_0 in them enters the update
+ * as dS = z^T z - (b_0 + G^T z)^T (I_0 + G^T G)^-1 (b_0 + G^T z)
+ * + b_0^T I_0^-1 b_0, so a size candidate counts only what the material
+ * cannot absorb. Size rows carry no re-run noise share (the re-runs bring
+ * no spectra).
+ *
  * ROBUSTNESS. The diagnosis judges on held-out data: an effect whose only
  * evidence is one measurement cannot predict it when it is held out. A
  * question counts as settled by M only as far as it stays settled when
@@ -48,14 +56,46 @@
  * diagnosis' own folds: V(M) = min_g S(M \ M_g) (each measurement alone
  * when the set varies neither; S(M) when the set gives its holdout).
  *
+ * WEIGHTS. A question matters as far as its hypotheses could explain the
+ * observed gap. The held-out chi^2 of a hypothesis h is -2 ln of its
+ * cross-validated predictive density up to a constant all hypotheses
+ * share (Gaussian residuals with the stated sigma), so exp(-chi2_h / 2)
+ * is its pseudo-likelihood (Geisser and Eddy, JASA 74 (1979) 153). Against
+ * the raw DEM R (nothing to explain), at even prior odds,
+ *
+ *     P(h | h or R) = 1 / (1 + exp(-D_h / 2)),  D_h = chi2_R - chi2_h,
+ *
+ * and the weight of question q is the probability that its better
+ * hypothesis explains part of the gap:
+ *
+ *     w_q = P = 1 / (1 + exp(-D_q / 2)),  D_q = max over A, B of D_h
+ *
+ * (identify: D of the effect's fit; leading: of the better of the two;
+ * the null model's own D does not count for an identify question). An
+ * effect that acts on no observable of the set fits as R does: D = 0,
+ * w = 1/2, its prior: unknown, not irrelevant. Lindley's (Ann. Math.
+ * Statist. 27 (1956) 986) information of a decisive answer would rank it
+ * first instead: its two hypotheses are equally likely, the entropy of
+ * their weights 1 bit. The search maximises an expected utility
+ * (Chaloner and Verdinelli, Statist. Sci. 10 (1995) 273, §2) whose utility
+ * of settling q is w_q: settling a question is worth the chance that its
+ * answer is part of the explanation. Not 2P - 1 (the evidence beyond even
+ * odds): that gives an unseen effect's question utility 0, so with the
+ * weighted sums leading it is served only once no weighted question can
+ * gain at all, which in gap_loop.py put every heat reading of round 1
+ * where friction's question wanted them (one condition) and left
+ * calorimetry, an effect on exactly those readings, nothing it could be
+ * judged by on held-out conditions (docs/gap.md#next-experiments).
+ *
  * SEARCH. Greedy over the candidates (gap_next_cand.c) up to the budget,
  * at most next_new_conditions of them at conditions without runs: each
- * step takes the candidate that most raises sum_q min(V_q, T_q) / T_q
+ * step takes the candidate that most raises sum_q w_q min(V_q, T_q) / T_q
  * (settled questions count no more), ties broken by the same sum of S
- * without robustness, then by sum_q S_q / T_q (the greedy rule of
- * submodular coverage, Nemhauser, Wolsey and Fisher, Math. Prog. 14
- * (1978) 265). It stops early when every question is settled or no
- * candidate adds anything. Each item names the question it helps most.
+ * without robustness, then by the two sums unweighted, then by the fewer
+ * new conditions, then by sum_q S_q / T_q (the greedy rule of submodular
+ * coverage, Nemhauser, Wolsey and Fisher, Math. Prog. 14 (1978) 265). It
+ * stops early when every question is settled or no candidate adds
+ * anything. Each item names the question it helps most.
  *
  * Invariants: reads the work record after the compound cause is known and
  * before the candidates are sorted (rep.cand[e] is effect e); the truth of
@@ -72,6 +112,7 @@
 
 #define ROWS_MAX (2 * GAP_SERIES_MAX + 2)
 #define NP       GAP_COMBO_PARAMS
+#define NK       (NP + GAP_MAT_NP) /* B's columns and the material's */
 
 /* ------------------------------------------------------ separation */
 
@@ -165,7 +206,9 @@ double gap_separation(const struct gap_ctx *c, const struct gap_cond *conds,
     for (size_t i = 0; i < set->n; i++) {
         const struct gap_cond *cd = &conds[c->mc[i]];
         pseudo_one(set, &pseudo.m[i], cd, &s, pred);
-        if (kind != GAP_RUN_BASE) {
+        /* the re-runs bring no spectra: no noise share on size rows */
+        if (kind != GAP_RUN_BASE &&
+            !gap_observable_is_size(set->m[i].observable)) {
             struct gap_mres r;
             gap_meas_resid(c, i, &neutral, c->z, &r);
             noise += rerun_noise(cd, kind,
@@ -189,9 +232,11 @@ double gap_separation(const struct gap_ctx *c, const struct gap_cond *conds,
 /* B fitted to A's pseudo-data on the set, linearised for the candidates
  * (file top). */
 struct dir {
-    int k;     /* B's parameters */
-    double s0; /* exact separation over the set */
-    double info[NP * NP];
+    int k;         /* columns: B's parameters, then km of the material */
+    int km;        /* GAP_MAT_NP when the material is refitted, else 0 */
+    double s0;     /* exact separation over the set */
+    double b0[NK]; /* the set's G^T z (the material's columns only) */
+    double info[NK * NK];
     double *a, *b, *h, *noise; /* per candidate: z^T z, G^T z, G^T G */
 };
 
@@ -203,24 +248,35 @@ static void dir_free(struct dir *d)
     free(d->noise);
 }
 
-/* Accumulate the rows of measurement i of *cx at p into (a, b, h). */
-static void rows_into(const struct gap_ctx *cx, const struct gap_combo *k,
-                      const struct gap_cbounds *cb, const double *p, size_t i,
-                      double *a, double *b, double *h)
+/* Accumulate the rows of measurement i of *cx at p into (a, b, h): B's
+ * columns, then km of the material (gap_next_mat.c; ps is cx's set). */
+static void rows_into(const struct gap_ctx *cx, struct gap_set *ps,
+                      const struct gap_combo *k, const struct gap_cbounds *cb,
+                      const double *p, int km, size_t i, double *a, double *b,
+                      double *h)
 {
-    double z[ROWS_MAX], g[ROWS_MAX * NP];
+    double z[ROWS_MAX], g[ROWS_MAX * NP], gm[ROWS_MAX * GAP_MAT_NP];
+    double row[NK];
     size_t m = gap_combo_rows(cx, k, cb, p, i, z, g);
-    int n = cb->n;
+    int n = cb->n, kk = n + km;
 
+    if (km) {
+        struct gap_state s;
+        gap_combo_state(k, p, &s);
+        gap_mat_cols(cx, ps, &s, i, m, gm);
+    }
     for (size_t q = 0; q < m; q++) {
+        for (int r = 0; r < n; r++)
+            row[r] = g[q * (size_t)n + (size_t)r];
+        for (int r = 0; r < km; r++)
+            row[n + r] = gm[q * GAP_MAT_NP + (size_t)r];
         if (a)
             *a += z[q] * z[q];
-        for (int r = 0; r < n; r++) {
+        for (int r = 0; r < kk; r++) {
             if (b)
-                b[r] += g[q * (size_t)n + (size_t)r] * z[q];
-            for (int s = 0; s < n; s++)
-                h[r * n + s] +=
-                    g[q * (size_t)n + (size_t)r] * g[q * (size_t)n + (size_t)s];
+                b[r] += row[r] * z[q];
+            for (int s = 0; s < kk; s++)
+                h[r * kk + s] += row[r] * row[s];
         }
     }
 }
@@ -241,8 +297,8 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
     memset(d, 0, sizeof *d);
     ps.m = malloc(nt * sizeof *ps.m);
     d->a = calloc(ncand + 1, sizeof *d->a);
-    d->b = calloc((ncand + 1) * NP, sizeof *d->b);
-    d->h = calloc((ncand + 1) * NP * NP, sizeof *d->h);
+    d->b = calloc((ncand + 1) * NK, sizeof *d->b);
+    d->h = calloc((ncand + 1) * NK * NK, sizeof *d->h);
     d->noise = calloc(ncand + 1, sizeof *d->noise);
     if (!ps.m || !mask || !d->a || !d->b || !d->h || !d->noise)
         goto out;
@@ -260,6 +316,10 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
             const struct gap_xcand *xc = &x->cand[i - ns];
             if (m->observable == GAP_OBS_TEMPERATURE)
                 m->sigma_c = xc->sigma_rel;
+            else if (m->observable == GAP_OBS_PSD)
+                for (size_t k = 0; k < m->n_sizes; k++)
+                    m->sigma_passing[k] =
+                        fmax(xc->sigma_rel * m->passing[k], xc->sigma_abs);
             else
                 m->sigma = hypot(xc->sigma_rel * m->value, xc->sigma_abs);
         }
@@ -272,11 +332,22 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
     gap_combo_bounds(w->set, w->conds, x->nc_plan, B, &cb);
     memset(mask, 1, ns);
     gap_combo_fit(&cx, B, &cb, mask, NULL, &fit);
-    d->k = cb.n;
+    d->km = gap_mat_active(w, A, B) ? GAP_MAT_NP : 0;
+    for (int round = 0; d->km && round < 2; round++) {
+        /* B refits the material as well (gap_next_mat.c), alternately */
+        struct gap_state sb;
+        double p0[NP];
+        memcpy(p0, fit.p, sizeof p0);
+        gap_combo_state(B, fit.p, &sb);
+        gap_mat_refit(&cx, &ps, &sb, ns);
+        gap_combo_fit(&cx, B, &cb, mask, p0, &fit);
+    }
+    d->k = cb.n + d->km;
     d->s0 = fit.chi2;
     for (size_t i = 0; i < nt; i++) {
         double nz = 0.0;
-        if (kind != GAP_RUN_BASE) {
+        if (kind != GAP_RUN_BASE &&
+            !gap_observable_is_size(ps.m[i].observable)) {
             struct gap_mres r;
             const struct gap_ctx *c0 = i < ns ? &w->c : &cx;
             gap_meas_resid(c0, i, &neutral, w->c.z, &r);
@@ -285,14 +356,17 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
                              r.sigma_log);
         }
         if (i < ns) {
+            double b0[NK] = {0.0};
             d->s0 -= nz;
-            rows_into(&cx, B, &cb, fit.p, i, NULL, NULL, d->info);
+            rows_into(&cx, &ps, B, &cb, fit.p, d->km, i, NULL, b0, d->info);
+            for (int r = cb.n; r < d->k; r++)
+                d->b0[r] += b0[r];
             continue;
         }
         size_t j = i - ns;
         d->noise[j] = nz;
-        rows_into(&cx, B, &cb, fit.p, i, &d->a[j], &d->b[j * NP],
-                  &d->h[j * NP * NP]);
+        rows_into(&cx, &ps, B, &cb, fit.p, d->km, i, &d->a[j], &d->b[j * NK],
+                  &d->h[j * NK * NK]);
     }
     err = MS_OK;
 out:
@@ -301,36 +375,47 @@ out:
     return err;
 }
 
-/* dS of the candidates sel[0..n) (file top). */
+/* b^T m^-1 b of the k x k information m (regularised: an undetermined
+ * parameter adds nothing). */
+static double quad_form(int k, const double *m0, const double *b)
+{
+    double m[NK * NK], inv[NK * NK], top = 0.0, q = 0.0;
+
+    memcpy(m, m0, (size_t)(k * k) * sizeof *m);
+    for (int r = 0; r < k; r++)
+        top = fmax(top, m[r * k + r]);
+    for (int r = 0; r < k; r++)
+        m[r * k + r] += 1e-9 * (1.0 + top);
+    if (k > 0 && stats_sym_inverse((size_t)k, m, inv) == 0)
+        for (int r = 0; r < k; r++)
+            for (int s = 0; s < k; s++)
+                q += b[r] * inv[r * k + s] * b[s];
+    return q;
+}
+
+/* dS of the candidates sel[0..n) (file top): with b0 the set's own
+ * gradient (zero but for the material's columns), dS = a_M
+ * - (b0 + b_M)^T (I_0 + H_M)^-1 (b0 + b_M) + b0^T I_0^-1 b0. */
 static double dir_gain(const struct dir *d, const int *sel, int n)
 {
     int k = d->k;
-    double a = 0.0, nz = 0.0, b[NP] = {0.0}, m[NP * NP], inv[NP * NP];
-    double top = 0.0;
+    double a = 0.0, nz = 0.0, b[NK], m[NK * NK];
 
+    if (n == 0)
+        return 0.0;
     memcpy(m, d->info, sizeof m);
+    memcpy(b, d->b0, sizeof b);
     for (int t = 0; t < n; t++) {
         size_t j = (size_t)sel[t];
         a += d->a[j];
         nz += d->noise[j];
         for (int r = 0; r < k; r++) {
-            b[r] += d->b[j * NP + (size_t)r];
+            b[r] += d->b[j * NK + (size_t)r];
             for (int s = 0; s < k; s++)
-                m[r * k + s] += d->h[j * NP * NP + (size_t)(r * k + s)];
+                m[r * k + s] += d->h[j * NK * NK + (size_t)(r * k + s)];
         }
     }
-    if (n == 0)
-        return 0.0;
-    for (int r = 0; r < k; r++)
-        top = fmax(top, m[r * k + r]);
-    for (int r = 0; r < k; r++)
-        m[r * k + r] += 1e-9 * (1.0 + top); /* an undetermined parameter */
-    double q = 0.0;
-    if (k > 0 && stats_sym_inverse((size_t)k, m, inv) == 0)
-        for (int r = 0; r < k; r++)
-            for (int s = 0; s < k; s++)
-                q += b[r] * inv[r * k + s] * b[s];
-    return a - q - nz;
+    return a - quad_form(k, m, b) + quad_form(k, d->info, d->b0) - nz;
 }
 
 /* ------------------------------------------------------- questions */
@@ -391,11 +476,22 @@ static double robust(const struct qwork *qw, const struct gap_xprob *x,
     return v;
 }
 
+/* The weight of a question whose better hypothesis has held-out chi^2
+ * hchi2: w = P(h | h or R) = 1 / (1 + exp(-(chi2_R - hchi2) / 2)), chi2_R
+ * that of the raw DEM, with pseudo-likelihoods exp(-chi2 / 2) (Geisser and
+ * Eddy 1979; file top, WEIGHTS). */
+static double question_weight(const struct gap_work *w, double hchi2)
+{
+    double gain = w->raw_hchi2 - hchi2;
+    return isfinite(gain) ? 1.0 / (1.0 + exp(-0.5 * gain)) : 0.5;
+}
+
 static ms_err add_question(const struct gap_work *w, const struct gap_xprob *x,
                            struct qwork *qws, int *nq,
                            enum gap_question_kind kind,
                            const struct gap_combo *a, const double *pa,
-                           const struct gap_combo *b, const double *pb)
+                           const struct gap_combo *b, const double *pb,
+                           double hchi2)
 {
     struct qwork *qw = &qws[*nq];
     ms_err err;
@@ -407,6 +503,7 @@ static ms_err add_question(const struct gap_work *w, const struct gap_xprob *x,
     qw->q.a = *a;
     qw->q.b = *b;
     qw->q.threshold = kind == GAP_Q_IDENTIFY ? GAP_LAMBDA_MIN : GAP_CAUSE_DCHI2;
+    qw->q.weight = question_weight(w, hchi2);
     err = dir_make(w, x, a, pa, b, &qw->dir[qw->ndir++]);
     if (err == MS_OK && kind == GAP_Q_LEADING)
         err = dir_make(w, x, b, pb, a, &qw->dir[qw->ndir++]);
@@ -487,7 +584,8 @@ static ms_err leading_question(const struct gap_work *w,
         return MS_OK; /* told apart already */
     h2 = (struct gap_combo){.n = 1, .e = {(enum gap_effect)best2}};
     memcpy(p2, c2->params, sizeof c2->params);
-    return add_question(w, x, qws, nq, GAP_Q_LEADING, &h1, p1, &h2, p2);
+    return add_question(w, x, qws, nq, GAP_Q_LEADING, &h1, p1, &h2, p2,
+                        fmin(c1, c2->holdout_chi2));
 }
 
 /* ---------------------------------------------------------- search */
@@ -502,21 +600,26 @@ struct search {
 static int new_used(const struct gap_xprob *x, const int *sel, int n, int j,
                     int *has_j);
 
-/* The search rule (file top): the robust and the plain capped sums, the
- * new conditions used (fewer first: each costs DEM runs), the plain sum. */
+#define NKEY 6 /* keys of the search rule */
+
+/* The search rule (file top): the robust and the plain capped sums
+ * weighted by the questions' weights, the same unweighted, the new
+ * conditions used (fewer first: each costs DEM runs), the plain sum. */
 static void objective(const struct search *s, const int *sel, int n,
-                      double out[4])
+                      double out[NKEY])
 {
     int has;
-    out[0] = out[1] = out[3] = 0.0;
-    out[2] = -(double)new_used(s->x, sel, n, -1, &has);
+    out[0] = out[1] = out[2] = out[3] = out[5] = 0.0;
+    out[4] = -(double)new_used(s->x, sel, n, -1, &has);
     for (int q = 0; q < s->nq; q++) {
-        double t = s->qw[q].q.threshold;
+        double t = s->qw[q].q.threshold, wq = s->qw[q].q.weight;
         double v = robust(&s->qw[q], s->x, &s->g, sel, n);
         double p = plain(&s->qw[q], sel, n);
-        out[0] += fmin(v, t) / t;
-        out[1] += fmin(p, t) / t;
-        out[3] += p / t;
+        out[0] += wq * fmin(v, t) / t;
+        out[1] += wq * fmin(p, t) / t;
+        out[2] += fmin(v, t) / t;
+        out[3] += fmin(p, t) / t;
+        out[5] += p / t;
     }
 }
 
@@ -540,13 +643,13 @@ static int settled(const struct search *s, const int *sel, int n)
     return 1;
 }
 
-/* 1 when adding the last of sel[0..n) raises the robust sum, or some
- * unsettled question's separation by at least 1 (one unit of chi^2: less
- * changes nothing a test could see). */
+/* 1 when adding the last of sel[0..n) raises the robust sum (weighted or
+ * not), or some unsettled question's separation by at least 1 (one unit of
+ * chi^2: less changes nothing a test could see). */
 static int worth(const struct search *s, const int *sel, int n,
                  const double *before, const double *after)
 {
-    if (after[0] > before[0] + 1e-9)
+    if (after[0] > before[0] + 1e-9 || after[2] > before[2] + 1e-9)
         return 1;
     for (int q = 0; q < s->nq; q++) {
         const struct qwork *qw = &s->qw[q];
@@ -562,18 +665,20 @@ static int worth(const struct search *s, const int *sel, int n,
 static int attribute(const struct search *s, const int *sel, int n)
 {
     int best = 0;
-    double bk[3] = {-INFINITY, -INFINITY, -INFINITY};
+    double bk[5] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY};
 
     for (int q = 0; q < s->nq; q++) {
         const struct qwork *qw = &s->qw[q];
-        double t = qw->q.threshold, k[3];
+        double t = qw->q.threshold, k[5];
         double v1 = robust(qw, s->x, &s->g, sel, n);
         double v0 = robust(qw, s->x, &s->g, sel, n - 1);
         double p1 = plain(qw, sel, n), p0 = plain(qw, sel, n - 1);
-        k[0] = (fmin(v1, t) - fmin(v0, t)) / t;
-        k[1] = (fmin(p1, t) - fmin(p0, t)) / t;
-        k[2] = (p1 - p0) / t;
-        if (lex_better(k, bk, 3)) {
+        k[2] = (fmin(v1, t) - fmin(v0, t)) / t;
+        k[3] = (fmin(p1, t) - fmin(p0, t)) / t;
+        k[0] = qw->q.weight * k[2]; /* the search rule's order */
+        k[1] = qw->q.weight * k[3];
+        k[4] = (p1 - p0) / t;
+        if (lex_better(k, bk, 5)) {
             memcpy(bk, k, sizeof bk);
             best = q;
         }
@@ -617,12 +722,14 @@ static int greedy(const struct search *s, int budget, int max_new, int *sel)
     if (taken == NULL)
         return 0;
     while (n < budget && !settled(s, sel, n)) {
-        double cur[4], best[4] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY};
+        double cur[NKEY], best[NKEY];
         int bj = -1;
+        for (int k = 0; k < NKEY; k++)
+            best[k] = -INFINITY;
         objective(s, sel, n, cur);
         for (size_t j = 0; j < s->x->n_cand; j++) {
             int has, jj = (int)j;
-            double v[4];
+            double v[NKEY];
             if (taken[j])
                 continue;
             if (is_new(s->x, jj) &&
@@ -630,7 +737,7 @@ static int greedy(const struct search *s, int budget, int max_new, int *sel)
                 continue;
             sel[n] = jj;
             objective(s, sel, n + 1, v);
-            if (lex_better(v, best, 4) && worth(s, sel, n + 1, cur, v)) {
+            if (lex_better(v, best, NKEY) && worth(s, sel, n + 1, cur, v)) {
                 memcpy(best, v, sizeof best);
                 bj = jj;
             }
@@ -698,6 +805,9 @@ static void write_items(const struct search *s, const int *sel, int n,
         it->spec = m->spec;
         it->chambers = m->chambers;
         it->duration_s = xc->duration_s;
+        it->t_s = xc->t_s;
+        it->n_sizes = m->observable == GAP_OBS_PSD ? m->n_sizes : 0;
+        memcpy(it->sizes_um, m->sizes_um, sizeof it->sizes_um);
         it->sigma = xc->sigma_rel;
         it->sigma_abs = xc->sigma_abs;
         it->sigma_assumed = xc->sigma_assumed;
@@ -747,7 +857,8 @@ ms_err gap_next_search(struct gap_work *w, char *msg, size_t msglen)
             !isfinite(cd->score))
             continue;
         nominal_in_box(w, (enum gap_effect)e, p);
-        err = add_question(w, &x, qw, &nq, GAP_Q_IDENTIFY, &a, p, &null, NULL);
+        err = add_question(w, &x, qw, &nq, GAP_Q_IDENTIFY, &a, p, &null, NULL,
+                           cd->holdout_chi2);
     }
     if (err == MS_OK)
         err = leading_question(w, &x, qw, &nq);

@@ -621,17 +621,35 @@ ms_err gap_vlab_design_next(const struct gap_next *next, struct gap_set *out,
         m->chambers = it->chambers;
         m->observable = it->observable;
         snprintf(m->id, sizeof m->id, "x%02d-%c-n%.0f-d%.0f-f%.2g", k + 1,
-                 "pqtc"[it->observable], it -> spec.speed_rpm,
+                 "pqtcxs"[it->observable], it -> spec.speed_rpm,
                  it->spec.media_diameter_mm, it->spec.filling_ratio);
         m->ambient_c = 20.0;
         m->start_c = 20.0;
         if (it->observable == GAP_OBS_TEMPERATURE) {
             size_t np = (size_t)floor(it->duration_s / 60.0 + 0.5) + 1;
+            /* the duration in the id: a later round may propose a longer
+             * series at the same rank and condition */
+            snprintf(m->id, sizeof m->id, "x%02d-t-n%.0f-d%.0f-f%.2g-s%.0f",
+                     k + 1, it->spec.speed_rpm, it->spec.media_diameter_mm,
+                     it->spec.filling_ratio, it->duration_s);
             m->n_points = np > GAP_SERIES_MAX ? GAP_SERIES_MAX : np;
             for (size_t i = 0; i < m->n_points; i++) {
                 m->t_s[i] = 60.0 * (double)i;
                 m->temperature_c[i] = 20.0;
             }
+        }
+        if (gap_observable_is_size(it->observable)) {
+            /* a size measurement after t_s (filled by gap_vlab_fill_truth) */
+            m->t_grind_s = it->t_s;
+            m->value = m->sigma = 1.0;
+            m->n_sizes = it->n_sizes;
+            for (size_t j = 0; j < it->n_sizes; j++) {
+                m->sizes_um[j] = it->sizes_um[j];
+                m->sigma_passing[j] = 0.02;
+            }
+            snprintf(m->id, sizeof m->id, "x%02d-%c-n%.0f-d%.0f-t%.0f", k + 1,
+                     "pqtcxs"[it->observable], it -> spec.speed_rpm,
+                     it->spec.media_diameter_mm, it->t_s);
         }
     }
     return MS_OK;
