@@ -478,6 +478,15 @@ struct gap_report {
     int material;
     double f_mat_kg_per_j_m, x_wmin_j_m_per_kg;
     double f_mat_stderr, x_wmin_stderr, material_correlation;
+    /* material 2: how well the diagnosis' breakage form (Vogel-Peukert,
+     * Austin's default breakage function) fits the training size data on
+     * the raw DEM: chi^2, its degrees of freedom and p (NAN otherwise).
+     * material_poor 1 when p < GAP_MATERIAL_P_POOR: the form is not the
+     * material's, or an effect is there; either way what the size data
+     * say about effects rests on a form that does not fit them
+     * (docs/gap.md#robustness-another-breakage-form). */
+    double material_chi2, material_p;
+    int material_dof, material_poor;
     /* compound cause: causes[0] is the cause (n_causes 0 when the cause is
      * none); the shrink below is that of the whole combination */
     int n_causes;
@@ -537,6 +546,10 @@ void gap_next_cleanup(struct gap_next *next);
 /* ----------------------------------------------------------- virtual lab */
 
 /* Instrument noise of the virtual lab (standard deviations). */
+/* Below this p the material fit is poor (gap_report.material_poor): the
+ * 3.3 sigma of a one-sided normal tail. */
+#define GAP_MATERIAL_P_POOR 1e-3
+
 struct gap_vlab_noise {
     double power_rel, power_abs_w; /* power_w, power_heat_w */
     double cf_rel;                 /* collision_frequency_hz */
@@ -628,6 +641,29 @@ MS_MUST_CHECK ms_err gap_vlab_add_psd(struct gap_set *set,
                                       const double *times, int ntimes,
                                       const double *sizes, int nsizes, int keep,
                                       char *msg, size_t msglen);
+
+/*
+ * As gap_vlab_add_psd() for observable obs (GAP_OBS_PSD, or GAP_OBS_X50:
+ * one x50 per time, sizes unused, ids "m<condition>-t<seconds>"). The
+ * powder, with any breakage form and breakage function core/grind has,
+ * is the reality's material: gap_vlab_fill_truth() grinds it.
+ * MS_EINVAL + message for a bad observable, powder, time or size list.
+ */
+MS_MUST_CHECK ms_err gap_vlab_add_size(struct gap_set *set,
+                                       const struct grind_powder *powder,
+                                       enum gap_observable obs,
+                                       const double *times, int ntimes,
+                                       const double *sizes, int nsizes,
+                                       int keep, char *msg, size_t msglen);
+
+/*
+ * After gap_vlab_fill_truth(): the set's powder states no material (the
+ * diagnosis' Vogel-Peukert form, parameters NAN, Austin's default
+ * breakage function), so that the diagnosis fits it. With a reality of
+ * another breakage form or breakage function this is the robustness case
+ * of docs/gap.md; the reality's material stays with the caller.
+ */
+void gap_vlab_material_fitted(struct gap_set *set);
 
 /*
  * The measurements of a next-experiments list as a design for the virtual
