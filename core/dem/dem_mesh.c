@@ -383,7 +383,7 @@ static double seg_dist2(const double x[3], const double u[3], const double v[3])
 #define MAXPATCH 8 /* plane patches one medium's list can fold */
 
 /* The plane patches among medium p's candidates list[0 .. n) that fold to
- * their plane (docs/meshes.md#plane-patches): p projects into a triangle
+ * their plane (docs/meshes.md#speed): p projects into a triangle
  * of the patch, and no border edge of the patch comes within move (the
  * most p moves before the lists are taken again) of that projection, so
  * wherever p goes until then it projects inside the patch and touches it

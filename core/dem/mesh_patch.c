@@ -1,6 +1,6 @@
 /*
  * mesh_patch.c — the plane patches of a mesh (core/dem/meshgrid.h, struct
- * mtri's patch and pedge; docs/meshes.md#plane-patches): the flat
+ * mtri's patch and pedge; docs/meshes.md#speed): the flat
  * triangles joined edge to edge in one plane, such as the fan of slivers
  * that is a lid of the test meshes, or a CAD export's flat face.
  *
