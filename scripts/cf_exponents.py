@@ -34,6 +34,9 @@ import sys
 import tempfile
 import threading
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import mesh_refine  # noqa: E402  (its run())
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 STADIUM = ["stadium", "--width", "50", "--length", "75", "--depth",
            "38.89845296483427"]
@@ -63,20 +66,8 @@ def spec(args, n, d, count=None):
 
 
 def run(args, job, mesh=None, contacts=None):
-    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
-        json.dump(job, f)
-        path = f.name
-    cmd = ["nice", args.millsim, "run", "--job", path, "--json", "--threads",
-           "1", "--no-progress"]
-    if mesh:
-        cmd += ["--mesh", mesh, "--mesh-contacts", contacts]
-    print("running", " ".join(cmd[1:]), json.dumps(job), file=sys.stderr,
-          flush=True)
-    try:
-        out = subprocess.run(cmd, check=True, capture_output=True, text=True)
-    finally:
-        os.unlink(path)
-    return json.loads(out.stdout)
+    extra = ["--mesh-contacts", contacts] if mesh else []
+    return mesh_refine.run(args.millsim, job, mesh, extra)
 
 
 def fit(xs, ys, ses):

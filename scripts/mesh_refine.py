@@ -49,7 +49,9 @@ JARS = {
 }
 
 
-def run(millsim, job, mesh=None):
+def run(millsim, job, mesh=None, extra=()):
+    """`millsim run` of job (with --mesh mesh, then the arguments extra) on
+    one thread under nice; -> its result."""
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
         json.dump(job, f)
         path = f.name
@@ -57,6 +59,7 @@ def run(millsim, job, mesh=None):
            "--no-progress"]
     if mesh:
         cmd += ["--mesh", mesh]
+    cmd += list(extra)
     print("running", " ".join(cmd[1:]), json.dumps(job), file=sys.stderr,
           flush=True)
     try:

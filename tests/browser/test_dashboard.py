@@ -40,7 +40,6 @@ import json
 import math
 import os
 import re
-import shutil
 import signal
 import socket
 import subprocess
@@ -1318,22 +1317,6 @@ def run(f, binary, shots_dir):
         proxy.close()
 
 
-def main():
-    binary, shots_dir = sys.argv[1], sys.argv[2]
-    f = msd.Failures()
-    try:
-        run(f, binary, shots_dir)
-    except Exception as e:  # a crash of the test is a failure
-        import traceback
-        traceback.print_exc()
-        f.check(False, "exception: %r" % e)
-    if f.n == 0:
-        for t in msd.TMPDIRS:
-            shutil.rmtree(t, ignore_errors=True)
-    else:
-        print("daemon logs and databases kept in", " ".join(msd.TMPDIRS))
-    sys.exit(f.report())
-
-
 if __name__ == "__main__":
-    main()
+    # argv: MILLSIMD SHOTS_DIR
+    msd.main(lambda f, binary: run(f, binary, sys.argv[2]), sys.argv)
