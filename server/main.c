@@ -307,6 +307,22 @@ static int main_print_routes(void)
     return fflush(stdout) == 0 ? 0 : 1;
 }
 
+/* The environment the core reads for every job, checked once at start:
+ * an unknown MILLSIM_SIMD would fail each job with MS_EINVAL, so the
+ * daemon refuses to start instead. 0, or -1 with err naming it. */
+static int main_check_env(char *err, size_t errlen)
+{
+    const char *simd = getenv("MILLSIM_SIMD");
+
+    if (simd == NULL || simd[0] == '\0' || ms_simd_from_name(simd) >= 0)
+        return 0;
+    snprintf(err, errlen,
+             "MILLSIM_SIMD: unknown path '%.40s' (expected auto, scalar or "
+             "avx2); every job would fail",
+             simd);
+    return -1;
+}
+
 int main(int argc, char **argv)
 {
     static struct config cfg;
@@ -335,7 +351,8 @@ int main(int argc, char **argv)
             fprintf(stderr, "millsimd: %s\n", err);
         return rc < 0 ? 2 : 0;
     }
-    if (executor_check_config(&cfg, err, sizeof err) != 0) {
+    if (executor_check_config(&cfg, err, sizeof err) != 0 ||
+        main_check_env(err, sizeof err) != 0) {
         fprintf(stderr, "millsimd: %s\n", err);
         return 2;
     }

@@ -38,6 +38,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -254,6 +255,20 @@ def token(f, binary):
             (p.returncode, p.stderr[-200:]))
 
 
+def bad_env(f, binary):
+    """An unknown MILLSIM_SIMD would fail every job: refused at start."""
+    tmp = tempfile.mkdtemp(prefix="millsimd-test-")
+    msd.TMPDIRS.append(tmp)
+    env = dict(os.environ, MILLSIM_SIMD="sse9")
+    p = subprocess.run([binary, "--db", os.path.join(tmp, "z.db"),
+                        "--listen", "127.0.0.1:0"], capture_output=True,
+                       timeout=30, env=env)
+    f.check(p.returncode == 2 and b"MILLSIM_SIMD" in p.stderr and
+            b"sse9" in p.stderr,
+            "MILLSIM_SIMD=sse9: refused at start, naming it (%s %s)" %
+            (p.returncode, p.stderr[-200:]))
+
+
 def slow_headers(f, binary):
     """Defect 6."""
     d = msd.Daemon(binary, ["--workers", "1", "--connection-timeout", "2",
@@ -443,6 +458,7 @@ def big_meshes(f, binary):
 
 
 def run(f, binary):
+    bad_env(f, binary)
     big_meshes(f, binary)
     queries(f, binary)
     slow_headers(f, binary)
