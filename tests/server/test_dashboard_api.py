@@ -52,8 +52,13 @@ def page_and_assets(f, d):
             "no inline script or style in the page")
     urls = re.findall(r'(?:src|href)="(/static/[^"]+)"', page)
     kinds = {os.path.splitext(u)[1] for u in urls}
-    f.check(kinds == {".js", ".css", ".svg"} and len(urls) == 8,
-            "the page names its eight assets: %s" % urls)
+    stems = sorted(re.sub(r"-[0-9a-f]{12}\.\w+$", "", u[len("/static/"):])
+                   + os.path.splitext(u)[1] for u in urls)
+    f.check(kinds == {".js", ".css", ".svg"} and stems == sorted([
+        "favicon.svg", "app.css", "chart.js", "plot.js", "app.js",
+        "gap.js", "gapsize.js", "compare.js", "grind.js"]),
+            "the page names its nine assets, each by its content hash: %s" %
+            urls)
     types = {".js": "text/javascript", ".css": "text/css",
              ".svg": "image/svg+xml"}
     for u in urls:
