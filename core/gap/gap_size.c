@@ -13,9 +13,11 @@
  * x_lim_um cuts S_i off below it, cushion_um makes SE per event eta SE
  * (eta = 1 / (1 + L / L_c)), size_factor is the instrument's reading
  * of sizes (the passing read at size x is the true passing at x /
- * size_factor, the x50 read is size_factor x the true one). The DEM
- * effects' re-runs carry no spectra into the diagnosis: friction and
- * restitution act on the size data through the baseline spectra only.
+ * size_factor, the x50 read is size_factor x the true one). A state with
+ * friction or restitution set reads the condition's re-runs: the
+ * kinetics of the two re-runs (or baseline) that bracket the parameter,
+ * their passing and ln x50 interpolated linearly in it (state_bracket),
+ * so the DEM effects act on the size data as on power.
  *
  * Residuals. psd: one row per measured size, z_k = (Q_k - Q_model(x_k)) /
  * sigma_k, passing being a fraction in [0, 1]. x50_um: one row, ln(x50 /
@@ -58,7 +60,18 @@ struct size_entry {
     int used, ok;
     double active, xlim, cushion;
     double f_mat, x_wmin; /* the material it ran with */
+    int point;            /* its mill: -1 the baseline, else size_point */
     struct grind_report rep;
+};
+
+/* A DEM parameter axis of a condition's spectra: the baseline and the
+ * re-runs of one kind (friction [0], restitution [1]), each the mean of
+ * its replicates, sorted by value. */
+struct size_axis {
+    int n;
+    double x[GAP_AXIS_MAX];
+    int count[GAP_AXIS_MAX];
+    struct grind_mill mill[GAP_AXIS_MAX];
 };
 
 struct gap_size_cache {
@@ -71,6 +84,7 @@ struct gap_size_cache {
     int ntdem, dem_done, dem_ok;
     double tdem[GRIND_MAX_TIMES];
     struct grind_report dem_rep;
+    struct size_axis ax[2];
 };
 
 void gap_size_cache_free(struct gap_cond *conds, size_t nc)
@@ -108,6 +122,143 @@ static double dem_rel(const struct gap_cond *cd)
 static double dem_time(double t, double delta)
 {
     return t * (1.0 + delta);
+}
+
+/* Point of value x on axis a (added, zeroed, if new); NULL when full. */
+static struct grind_mill *axis_point(struct size_axis *a, double x)
+{
+    int i = 0;
+
+    while (i < a->n && a->x[i] != x)
+        i++;
+    if (i < a->n) {
+        a->count[i]++;
+        return &a->mill[i];
+    }
+    if (a->n == GAP_AXIS_MAX)
+        return NULL;
+    a->n++;
+    a->x[i] = x;
+    a->count[i] = 1;
+    memset(&a->mill[i], 0, sizeof a->mill[i]);
+    return &a->mill[i];
+}
+
+/* The friction and restitution axes of every condition with a cache:
+ * its baseline mill at the baseline's value, and every re-run's spectra
+ * (the mean of a value's replicates), sorted by value. */
+static ms_err load_axes(const struct gap_plan *plan,
+                        const struct ms_result *res, struct gap_cond *conds,
+                        char *msg, size_t msglen)
+{
+    for (size_t i = 0; i < plan->n_conditions; i++) {
+        struct gap_size_cache *sc = conds[i].size_cache;
+        if (sc == NULL)
+            continue;
+        double x[2] = {conds[i].base_mu, conds[i].base_e};
+        for (int w = 0; w < 2; w++) {
+            struct grind_mill *p = axis_point(&sc->ax[w], x[w]);
+            *p = conds[i].mill;
+        }
+    }
+    for (size_t r = 0; r < plan->n_runs; r++) {
+        const struct gap_run *run = &plan->runs[r];
+        struct gap_size_cache *sc = conds[run->condition].size_cache;
+        struct grind_mill m, *p;
+        char sub[200];
+        int w = run->kind == GAP_RUN_FRICTION      ? 0
+                : run->kind == GAP_RUN_RESTITUTION ? 1
+                                                   : -1;
+        if (sc == NULL || w < 0)
+            continue;
+        if (grind_mill_from_dem(&run->spec, &res[r], &m, sub, sizeof sub)) {
+            snprintf(msg, msglen, "run %zu: %s (size measurements need it)", r,
+                     sub);
+            return MS_EINVAL;
+        }
+        if ((p = axis_point(&sc->ax[w], run->value)) == NULL)
+            continue;
+        if (sc->ax[w].count[p - sc->ax[w].mill] == 1) {
+            *p = m;
+            continue;
+        }
+        for (int k = 0; k < GRIND_NCONTACT; k++)
+            for (int b = 0; b < MS_SPECTRUM_BINS; b++)
+                p->collisions_per_s[k][b] += m.collisions_per_s[k][b];
+        p->power_normal_w += m.power_normal_w;
+        p->power_total_w += m.power_total_w;
+    }
+    for (size_t i = 0; i < plan->n_conditions; i++) {
+        struct gap_size_cache *sc = conds[i].size_cache;
+        for (int w = 0; sc && w < 2; w++) {
+            struct size_axis *a = &sc->ax[w];
+            for (int j = 0; j < a->n; j++) {
+                double k = (double)a->count[j];
+                for (int q = 0; q < GRIND_NCONTACT && k > 1.0; q++)
+                    for (int b = 0; b < MS_SPECTRUM_BINS; b++)
+                        a->mill[j].collisions_per_s[q][b] /= k;
+                if (k > 1.0) {
+                    a->mill[j].power_normal_w /= k;
+                    a->mill[j].power_total_w /= k;
+                }
+            }
+            for (int j = 1; j < a->n; j++) /* insertion sort by value */
+                for (int q = j; q > 0 && a->x[q - 1] > a->x[q]; q--) {
+                    double tx = a->x[q];
+                    int tc = a->count[q];
+                    struct grind_mill tm = a->mill[q];
+                    a->x[q] = a->x[q - 1];
+                    a->count[q] = a->count[q - 1];
+                    a->mill[q] = a->mill[q - 1];
+                    a->x[q - 1] = tx;
+                    a->count[q - 1] = tc;
+                    a->mill[q - 1] = tm;
+                }
+        }
+    }
+    return MS_OK;
+}
+
+/*
+ * Where a state with friction or restitution set lies on the condition's
+ * axis of that parameter (the baseline and the re-runs' mean spectra,
+ * sorted): *w the axis, *i the lower of the two points that bracket the
+ * value (the end pair outside them), *f its place, 0 at point i and 1 at
+ * i + 1 (linear extrapolation beyond). 1 when the model interpolates;
+ * 0 (the baseline mill alone) when the state sets neither or the axis
+ * has fewer than two points.
+ *
+ * The model interpolates the kinetics' outputs, not their input spectra:
+ * to first order in the parameter the two agree (the kinetics are smooth
+ * in the rates, Taylor's theorem), as gap_model.c interpolates ln P and
+ * ln CF, and this way a fit over the parameter needs the kinetics of the
+ * axis points only, not one run of them per value tried.
+ */
+static int state_bracket(const struct gap_cond *cd, const struct gap_state *s,
+                         int *w, int *i, double *f)
+{
+    const struct size_axis *a;
+    double x;
+
+    if (cd->size_cache == NULL)
+        return 0;
+    if (isfinite(s->friction)) {
+        *w = 0;
+        x = s->friction;
+    } else if (isfinite(s->restitution)) {
+        *w = 1;
+        x = s->restitution;
+    } else {
+        return 0;
+    }
+    a = &cd->size_cache->ax[*w];
+    if (a->n < 2)
+        return 0;
+    *i = 0;
+    while (*i < a->n - 2 && x > a->x[*i + 1])
+        (*i)++;
+    *f = (x - a->x[*i]) / (a->x[*i + 1] - a->x[*i]);
+    return 1;
 }
 
 ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
@@ -195,6 +346,7 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
                 sc->tdem[sc->ntdem++] = tt[j];
         }
     }
+    err = load_axes(plan, res, conds, msg, msglen);
 out:
     free(need);
     return err;
@@ -231,11 +383,12 @@ static int size_direct(const struct gap_set *set, const struct gap_cond *cd,
                        const struct gap_state *s, double t, double *q,
                        double *x50_um);
 
-/* The kinetics of cd under s at time t from its cache: *r and the index
- * of t in it; 0, or -1 when t is not cached or the kinetics fail. */
+/* The kinetics of cd's mill (the baseline, point -1, or an axis point)
+ * under s at time t from its cache: *r and the index of t in it; 0, or
+ * -1 when t is not cached or the kinetics fail. */
 static int cached(const struct gap_set *set, const struct gap_cond *cd,
-                  const struct gap_state *s, double t,
-                  const struct grind_report **r, int *it)
+                  const struct gap_state *s, const struct grind_mill *mill,
+                  int point, double t, const struct grind_report **r, int *it)
 {
     struct gap_size_cache *c = cd->size_cache;
     struct grind_adjust adj;
@@ -250,7 +403,8 @@ static int cached(const struct gap_set *set, const struct gap_cond *cd,
         if (c->e[j].used && c->e[j].active == s->active_factor &&
             c->e[j].xlim == s->x_lim_um && c->e[j].cushion == s->cushion_um &&
             c->e[j].f_mat == set->powder.breakage.f_mat_kg_per_j_m &&
-            c->e[j].x_wmin == set->powder.breakage.x_wmin_j_m_per_kg)
+            c->e[j].x_wmin == set->powder.breakage.x_wmin_j_m_per_kg &&
+            c->e[j].point == point)
             break;
     if (j == SIZE_CACHE_N) {
         struct size_entry *e = &c->e[c->next];
@@ -262,9 +416,9 @@ static int cached(const struct gap_set *set, const struct gap_cond *cd,
         e->cushion = s->cushion_um;
         e->f_mat = set->powder.breakage.f_mat_kg_per_j_m;
         e->x_wmin = set->powder.breakage.x_wmin_j_m_per_kg;
-        e->ok =
-            grind_run_adjusted(&set->powder, &cd->mill, &adj, c->t, c->ntimes,
-                               NAN, &e->rep, msg, sizeof msg) == 0;
+        e->point = point;
+        e->ok = grind_run_adjusted(&set->powder, mill, &adj, c->t, c->ntimes,
+                                   NAN, &e->rep, msg, sizeof msg) == 0;
         j = (int)(e - c->e);
     }
     if (!c->e[j].ok)
@@ -274,25 +428,54 @@ static int cached(const struct gap_set *set, const struct gap_cond *cd,
     return 0;
 }
 
-/* gap_size_model at grinding time t instead of the measurement's. */
+/* The passing at m's sizes as the instrument reads them (factor k) and
+ * the x50 of kinetics r at time index it. */
+static void size_read(const struct grind_report *r, int it,
+                      const struct gap_measurement *m, double k, double *q,
+                      double *x50_um)
+{
+    for (size_t j = 0; q && j < m->n_sizes; j++) {
+        double v = grind_passing_at(r, &r->psd[it], m->sizes_um[j] / k);
+        /* 0 below the finest modelled sieve; rounding kept in [0, 1] */
+        q[j] = isfinite(v) ? fmin(1.0, fmax(0.0, v)) : 0.0;
+    }
+    *x50_um = k * r->psd[it].x50_um;
+}
+
+/* gap_size_model at grinding time t instead of the measurement's. A
+ * state on a DEM axis reads the two bracketing points' kinetics and
+ * interpolates passing linearly and x50 in ln x50 (state_bracket). */
 static int size_at(const struct gap_set *set, const struct gap_cond *cd,
                    const struct gap_measurement *m, const struct gap_state *s,
                    double t, double *q, double *x50_um)
 {
     const struct grind_report *cr;
-    int it;
+    double q0[GAP_PSD_MAX], x0, f, k = s->size_factor;
+    int it, w, i;
 
-    if (cd->has_mill && set->has_powder && s->size_factor > 0.0 &&
-        cd->size_cache && cached(set, cd, s, t, &cr, &it) == 0) {
-        double k = s->size_factor;
-        for (size_t j = 0; q && j < m->n_sizes; j++) {
-            double v = grind_passing_at(cr, &cr->psd[it], m->sizes_um[j] / k);
-            q[j] = isfinite(v) ? fmin(1.0, fmax(0.0, v)) : 0.0;
-        }
-        *x50_um = k * cr->psd[it].x50_um;
+    if (!cd->has_mill || !set->has_powder || !(k > 0.0) ||
+        cd->size_cache == NULL)
+        return size_direct(set, cd, m, s, t, q, x50_um);
+    if (!state_bracket(cd, s, &w, &i, &f)) {
+        if (cached(set, cd, s, &cd->mill, -1, t, &cr, &it) != 0)
+            return size_direct(set, cd, m, s, t, q, x50_um);
+        size_read(cr, it, m, k, q, x50_um);
         return 0;
     }
-    return size_direct(set, cd, m, s, t, q, x50_um);
+    const struct size_axis *a = &cd->size_cache->ax[w];
+    /* point i read whole before point i + 1 may take its cache slot */
+    if (cached(set, cd, s, &a->mill[i], w * GAP_AXIS_MAX + i, t, &cr, &it))
+        return -1;
+    size_read(cr, it, m, k, q ? q0 : NULL, &x0);
+    if (cached(set, cd, s, &a->mill[i + 1], w * GAP_AXIS_MAX + i + 1, t, &cr,
+               &it))
+        return -1;
+    size_read(cr, it, m, k, q, x50_um);
+    for (size_t j = 0; q && j < m->n_sizes; j++)
+        q[j] = fmin(1.0, fmax(0.0, q0[j] + f * (q[j] - q0[j])));
+    if (x0 > 0.0 && *x50_um > 0.0)
+        *x50_um = exp(log(x0) + f * (log(*x50_um) - log(x0)));
+    return 0;
 }
 
 int gap_size_model(const struct gap_set *set, const struct gap_cond *cd,

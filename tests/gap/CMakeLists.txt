@@ -22,10 +22,14 @@ add_executable(test_gap_size test_gap_size.c)
 target_include_directories(test_gap_size PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR} ${MS_CORE_PRIVATE_INCLUDES})
 target_link_libraries(test_gap_size PRIVATE millsim_core ms_check)
-add_test(NAME gap_size COMMAND test_gap_size)
-# ~32 s of CPU; TIMEOUT is a liveness bound (229 s measured beside other
-# helpers' DEM work on 2 cores).
-set_tests_properties(gap_size PROPERTIES LABELS "gap;core" TIMEOUT 600)
+# One ctest per mill, so the two run side by side: about 60 s of CPU each
+# in Release (114 s both, 2026-12-23); TIMEOUT is a liveness bound for a
+# sanitizer build on a loaded machine.
+foreach(mill emax planetary)
+  add_test(NAME gap_size_${mill} COMMAND test_gap_size ${mill})
+  set_tests_properties(gap_size_${mill} PROPERTIES LABELS "gap;core"
+                       TIMEOUT 900)
+endforeach()
 
 # test_gap_json: the JSON of issue 14 (options, report, next experiments).
 add_executable(test_gap_json test_gap_json.c)

@@ -500,6 +500,9 @@ int main(int argc, char **argv)
         return check_report();
     }
     for (int m = 0; m < 2; m++) {
+        /* argv[1] alone: that mill's cases (one ctest per mill) */
+        if (argc == 2 && strcmp(argv[1], mills[m]) != 0)
+            continue;
         test_named(mills[m], GAP_EFFECT_GRINDING_LIMIT, limit_um(mills[m]),
                    GAP_LOC_MATERIAL);
         test_named(mills[m], GAP_EFFECT_SIZING_OFFSET, NAN,
@@ -508,8 +511,13 @@ int main(int argc, char **argv)
         test_named(mills[m], GAP_EFFECT_LAYER_CUSHIONING, NAN, GAP_LOC_INSIDE);
         test_null(mills[m]);
         test_unidentified(mills[m]);
-        if (m == 0) /* the planetary's slower conditions: docs/gap.md */
+        if (m == 0) { /* the planetary's slower conditions: docs/gap.md */
             test_next_settles(mills[m]);
+            /* A DEM effect seen in sizes only: the friction re-runs'
+             * kinetics reach the size model (gap_size.c, state_bracket).
+             * Emax only (cost). */
+            test_named(mills[m], GAP_EFFECT_FRICTION, NAN, GAP_LOC_INSIDE);
+        }
         test_compound(mills[m]);
     }
     return check_report();
