@@ -247,6 +247,12 @@ def small_cap(f, binary):
         body = cube_obj(50, 2000000)
         st, _, p = d.request("POST", "/v1/meshes", body, headers=OCTET)
         f.check(st == 201, "a 2000000-byte mesh: 201 (%s %s)" % (st, p))
+        # the uploads above have given their bytes back (a request's end is
+        # counted after its answer is sent): only the four below will count
+        deadline = time.time() + 120
+        while time.time() < deadline and \
+                msd.metric(d, "millsim_mesh_upload_bytes") != 0:
+            time.sleep(0.05)
         # four uploads of the largest file on their way in fill the bound
         # (4 x --max-mesh-bytes in flight); the next is 503 uploads-busy
         held = []
@@ -254,7 +260,7 @@ def small_cap(f, binary):
             s = socket.create_connection(("127.0.0.1", d.port), timeout=10)
             s.sendall(b"POST /v1/meshes HTTP/1.1\r\nHost: 127.0.0.1\r\n"
                       b"Content-Type: model/stl\r\n"
-                      b"Content-Length: 2000000\r\n\r\n" + b"x" * 100)
+                      b"Content-Length: 2000000\r\n\r\n")
             held.append(s)
         probe = cube_obj(50, 5000)
         # the daemon counts an upload once it has read its headers: wait
