@@ -418,7 +418,8 @@ AVX2 long dem_pairs_avx2(struct dem *d, const struct pair_k *pk, int i0, int i1,
      * Every store of four stays inside the block's share of the arrays
      * (nc, nx <= e - off). */
     const double *x = d->x;
-    const int *act = &d->pairs[0].active;
+    /* no pairs (a lone medium): no entries, and no member of NULL taken */
+    const int *act = d->pairs != NULL ? &d->pairs[0].active : NULL;
     const int ie = (int)(sizeof(struct pair) / sizeof(int));
     const long e1 = d->nstart[i1];
     const v4 tr2v = bc(tr2);
