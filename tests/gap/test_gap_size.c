@@ -101,23 +101,15 @@ static void powder_fm(struct grind_powder *p, int given, double fm)
     p->breakage.x_wmin_j_m_per_kg = given ? x_wmin : NAN;
 }
 
-/* A virtual-lab size set: the first 6 conditions of the mill's design,
- * 3 times each, with truth *t hidden (the material is the truth's). */
-static void make_set_keep(const char *mill, const struct gap_truth *t,
-                          int material_given, int keep, uint64_t seed,
-                          struct gap_set *set)
+/* The virtual lab's reality of set under truth *t: its runs on the
+ * synthetic simulator, then the readings with default noise. */
+static void fill_reality(struct gap_set *set, const struct gap_truth *t,
+                         uint64_t seed)
 {
     char msg[256] = "";
-    struct grind_powder pw;
     struct gap_plan plan;
     struct gap_vlab_noise nz;
 
-    CHECK(gap_vlab_design_mill(set, mill, 1u << GAP_OBS_POWER, &short_time, msg,
-                               sizeof msg) == MS_OK);
-    set->n = 6;
-    powder(&pw, 1);
-    CHECK(gap_vlab_add_psd(set, &pw, times_s, 3, sizes_um, NSIZES, keep, msg,
-                           sizeof msg) == MS_OK);
     CHECK(gap_vlab_plan_truth(set, t, seed, NULL, &plan, msg, sizeof msg) ==
           MS_OK);
     struct ms_result *res = calloc(plan.n_runs, sizeof *res);
@@ -128,6 +120,24 @@ static void make_set_keep(const char *mill, const struct gap_truth *t,
         fprintf(stderr, "vlab: %s\n", msg);
     free(res);
     gap_plan_cleanup(&plan);
+}
+
+/* A virtual-lab size set: the first 6 conditions of the mill's design,
+ * 3 times each, with truth *t hidden (the material is the truth's). */
+static void make_set_keep(const char *mill, const struct gap_truth *t,
+                          int material_given, int keep, uint64_t seed,
+                          struct gap_set *set)
+{
+    char msg[256] = "";
+    struct grind_powder pw;
+
+    CHECK(gap_vlab_design_mill(set, mill, 1u << GAP_OBS_POWER, &short_time, msg,
+                               sizeof msg) == MS_OK);
+    set->n = 6;
+    powder(&pw, 1);
+    CHECK(gap_vlab_add_psd(set, &pw, times_s, 3, sizes_um, NSIZES, keep, msg,
+                           sizeof msg) == MS_OK);
+    fill_reality(set, t, seed);
     if (!material_given) {
         set->powder.breakage.f_mat_kg_per_j_m = NAN;
         set->powder.breakage.x_wmin_j_m_per_kg = NAN;
@@ -143,8 +153,6 @@ static void make_mixed_set(const char *mill, const struct gap_truth *t,
 {
     char msg[256] = "";
     struct grind_powder pw;
-    struct gap_plan plan;
-    struct gap_vlab_noise nz;
     double nmin = INFINITY, nmax = -INFINITY;
     size_t k = 0;
 
@@ -162,16 +170,7 @@ static void make_mixed_set(const char *mill, const struct gap_truth *t,
             set->m[i].spec.speed_rpm < 0.5 * (nmin + nmax))
             set->m[k++] = set->m[i];
     set->n = k;
-    CHECK(gap_vlab_plan_truth(set, t, seed, NULL, &plan, msg, sizeof msg) ==
-          MS_OK);
-    struct ms_result *res = calloc(plan.n_runs, sizeof *res);
-    run_all(&plan, res);
-    gap_vlab_noise_defaults(&nz);
-    if (gap_vlab_fill_truth(set, t, &plan, res, &nz, seed, msg, sizeof msg) !=
-        MS_OK)
-        fprintf(stderr, "vlab: %s\n", msg);
-    free(res);
-    gap_plan_cleanup(&plan);
+    fill_reality(set, t, seed);
     set->powder.breakage.f_mat_kg_per_j_m = NAN;
     set->powder.breakage.x_wmin_j_m_per_kg = NAN;
 }
