@@ -37,8 +37,12 @@ const struct gap_effect_desc gap_effect_capture_mismatch = {
     .hi = {INFINITY},
     .lo_open = 1,
     .nominal = {0.5},
-    .hint = "size data with the material given, or with another media "
-            "size, or power, would tell it from the material",
+    /* Far from saturation (P << 1 in grind's Vogel-Peukert form) the
+     * captured mass cancels from the rate m_A P(SE / m_A), but for the
+     * threshold term: only saturating conditions show c itself. */
+    .hint = "size data where the breakage saturates (faster conditions or "
+            "larger media), or with the material given, or with another "
+            "media size, or power, would tell it from the material",
     .observables = 1u << GAP_OBS_PSD,
     .rerun = GAP_RUN_BASE,
     .needs = (1u << GAP_OBS_X50) | (1u << GAP_OBS_PSD),
