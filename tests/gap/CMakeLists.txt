@@ -159,6 +159,25 @@ if(TARGET millsim AND NOT MS_SANITIZE)
                        TIMEOUT 600 ENVIRONMENT
                        "XDG_CACHE_HOME=${CMAKE_CURRENT_BINARY_DIR}/vlab-size-cache")
 endif()
+# Every size effect of issue 22 through both doors on the real DEM:
+# millsim virtual-lab makes the sets, millsim diagnose and POST
+# /v1/diagnoses of a live daemon diagnose each (tests/gap/test_size_doors.py,
+# docs/gap.md#size-effects-through-both-doors). One ctest per mill; the
+# compound set's window floors and the planetary cushioning fit cost the
+# most. Release builds only.
+find_program(MS_GAP_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(TARGET millsim AND TARGET millsimd AND MS_GAP_PYTHON3 AND NOT MS_SANITIZE)
+  foreach(mill emax planetary)
+    add_test(NAME gap_size_doors_${mill}
+             COMMAND ${MS_GAP_PYTHON3}
+                     ${CMAKE_CURRENT_SOURCE_DIR}/test_size_doors.py
+                     $<TARGET_FILE:millsimd> $<TARGET_FILE:millsim> ${mill}
+                     ${CMAKE_CURRENT_BINARY_DIR}/size-doors-${mill})
+    # TIMEOUT is a liveness bound (about 10 min measured beside other work).
+    set_tests_properties(gap_size_doors_${mill} PROPERTIES
+                         LABELS "gap;cli;server" TIMEOUT 1800)
+  endforeach()
+endif()
 # Issue 14 through the commands: two hidden effects named, the cache
 # (a warm cache gives the report byte for byte, cached results equal
 # serial runs, a killed run leaves whole entries) and the next experiments

@@ -204,8 +204,10 @@ class Daemon:
         return http.client.HTTPConnection("127.0.0.1", self.port,
                                           timeout=timeout)
 
-    def request(self, method, path, body=None, headers=None, raw=False):
-        """-> (status, headers dict (lower-case), parsed JSON or text)."""
+    def request(self, method, path, body=None, headers=None, raw=False,
+                timeout=30):
+        """-> (status, headers dict (lower-case), parsed JSON or text);
+        timeout: seconds to wait for the answer."""
         h = {}
         if body is not None and not isinstance(body, (bytes, str)):
             body = json.dumps(body)
@@ -213,7 +215,7 @@ class Daemon:
         if isinstance(body, str):
             body = body.encode()
         h.update(headers or {})
-        c = self.conn()
+        c = self.conn(timeout)
         try:
             c.request(method, path, body=body, headers=h)
             r = c.getresponse()
