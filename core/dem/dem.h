@@ -62,8 +62,8 @@ struct dem_params {
     int log_events; /* keep a collision log (dem_events_drain); implies
                        track_ids */
     int simd;       /* pair law path: 0 (DEM_SIMD_AUTO) the environment's
-                       MILLSIM_SIMD, else scalar; DEM_SIMD_SCALAR;
-                       DEM_SIMD_AVX2 (dem_simd.h). dem_new fails on
+                       MILLSIM_SIMD, else AVX2 where the CPU has it;
+                       DEM_SIMD_SCALAR; DEM_SIMD_AVX2 (dem_simd.h). dem_new fails on
                        a path dem_simd_resolve refuses; ms_run resolves
                        it first, to say why. */
 };

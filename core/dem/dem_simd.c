@@ -72,10 +72,11 @@ int dem_simd_resolve(int requested, int *path, char *msg, size_t msglen)
                      env);
             return -1;
         }
-        /* auto: scalar unless asked. On the Emax 5 mm charge the AVX2
-         * path measured no faster (docs/validation.md, "The vectorised
-         * pair law"). */
-        requested = e == DEM_SIMD_AUTO ? DEM_SIMD_SCALAR : e;
+        /* auto: AVX2 where the CPU has it (below). It took 5-16 % less
+         * user CPU than scalar on every condition of a 12-condition
+         * diagnosis and 1.13x on the Emax 5 mm bench case
+         * (docs/validation.md, "The AVX2 step"), with the same result. */
+        requested = e == DEM_SIMD_AUTO ? DEM_SIMD_AVX2 : e;
     }
     if (requested != DEM_SIMD_SCALAR && requested != DEM_SIMD_AVX2) {
         snprintf(msg, msglen,

@@ -25,8 +25,8 @@ int dem_simd_from_name(const char *name);
 
 /* The path an engine asked for `requested` uses, in *path: DEM_SIMD_SCALAR
  * or DEM_SIMD_AVX2. DEM_SIMD_AUTO takes the environment's MILLSIM_SIMD
- * (a name of dem_simd_from_name; unset, empty or "auto": scalar, as the
- * AVX2 path is not yet faster, docs/validation.md). AVX2 is used only
+ * (a name of dem_simd_from_name; unset, empty or "auto": AVX2, the faster
+ * path, docs/validation.md). AVX2 is used only
  * where the CPU has it (and the build targets x86-64), else scalar: the
  * result is the same. 0; -1 with "field: problem" in msg when requested
  * is no path or MILLSIM_SIMD names none. */

@@ -126,7 +126,12 @@ static const char config_usage_text[] =
     "  --routes                 print the route table (method, path, "
     "write|read) and\n"
     "                           exit\n"
-    "  --help, --version\n";
+    "  --help, --version\n"
+    "environment: MILLSIM_SIMD=auto|scalar|avx2, the pair law path of every "
+    "job\n"
+    "                           (default auto: avx2 where the CPU has it; "
+    "the same\n"
+    "                           result on each)\n";
 
 int config_cores(void)
 {

@@ -42,15 +42,15 @@ set_tests_properties(core.test_mill core.test_paths core.test_frames
                      PROPERTIES RUN_SERIAL TRUE)
 # The AVX2 pair law against the scalar one, bit for bit; 77: no AVX2 here.
 set_tests_properties(core.test_simd PROPERTIES SKIP_RETURN_CODE 77)
-# The physics tests on the AVX2 path of the pair law too (docs/validation.md):
-# without MILLSIM_SIMD they run the default, scalar path; the .avx2 copies
-# force the other (it falls back to scalar on a CPU without AVX2, which
-# test_simd reports as skipped). test_mesh_dem has no copy: the mesh walls
-# are not vectorised, and test_simd holds the pair law bit for bit.
+# The physics tests on both paths of the pair law (docs/validation.md):
+# without MILLSIM_SIMD they run the default, auto, which is AVX2 where the
+# CPU has it (scalar elsewhere, which test_simd reports as skipped); the
+# .scalar copies force the scalar path. test_mesh_dem has no copy: the mesh
+# walls are not vectorised, and test_simd holds the pair law bit for bit.
 foreach(t test_contact test_energy test_paths test_collisions)
-  add_test(NAME core.${t}.avx2 COMMAND ${t})
-  set_tests_properties(core.${t}.avx2 PROPERTIES LABELS "core;simd"
-                       TIMEOUT 600 ENVIRONMENT MILLSIM_SIMD=avx2)
+  add_test(NAME core.${t}.scalar COMMAND ${t})
+  set_tests_properties(core.${t}.scalar PROPERTIES LABELS "core;simd"
+                       TIMEOUT 600 ENVIRONMENT MILLSIM_SIMD=scalar)
 endforeach()
-set_tests_properties(core.test_paths.avx2 core.test_collisions.avx2
+set_tests_properties(core.test_paths.scalar core.test_collisions.scalar
                      PROPERTIES RUN_SERIAL TRUE)

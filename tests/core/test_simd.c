@@ -159,7 +159,8 @@ static void test_with_log(void)
 
 /* The path is named, never guessed: an unknown name, an unknown enum
  * value and an unknown MILLSIM_SIMD are refused with a message naming
- * the value; "auto" (or an unset or empty MILLSIM_SIMD) is scalar; and
+ * the value; "auto" (or an unset or empty MILLSIM_SIMD) is AVX2 where the
+ * CPU has it, else scalar, and "scalar" still chooses scalar; and
  * ms_run refuses such a run with MS_EINVAL before it starts. */
 static void test_path_names(void)
 {
@@ -202,15 +203,23 @@ static void test_path_names(void)
     CHECK(ms_run_spec(&s, &o, &r, msg, sizeof msg) == MS_OK);
     CHECK(r.performance.simd == MS_SIMD_SCALAR);
 
+    const int best =
+        ms_simd_available(MS_SIMD_AVX2) ? DEM_SIMD_AVX2 : DEM_SIMD_SCALAR;
     for (int k = 0; k < 2; k++) {
         CHECK(setenv("MILLSIM_SIMD", k ? "auto" : "", 1) == 0);
         path = -7;
         CHECK(dem_simd_resolve(DEM_SIMD_AUTO, &path, msg, sizeof msg) == 0);
-        CHECK(path == DEM_SIMD_SCALAR);
+        CHECK(path == best);
     }
-    CHECK(unsetenv("MILLSIM_SIMD") == 0);
+    CHECK(setenv("MILLSIM_SIMD", "scalar", 1) == 0);
     CHECK(dem_simd_resolve(DEM_SIMD_AUTO, &path, msg, sizeof msg) == 0);
     CHECK(path == DEM_SIMD_SCALAR);
+    CHECK(unsetenv("MILLSIM_SIMD") == 0);
+    CHECK(dem_simd_resolve(DEM_SIMD_AUTO, &path, msg, sizeof msg) == 0);
+    CHECK(path == best);
+    o.simd = MS_SIMD_AUTO; /* the default run takes the faster path */
+    CHECK(ms_run_spec(&s, &o, &r, msg, sizeof msg) == MS_OK);
+    CHECK(r.performance.simd == best);
 }
 
 int main(void)

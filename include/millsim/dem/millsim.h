@@ -410,10 +410,11 @@ int ms_threads_auto(int media_count);
 /* The path of the media–media pair law (docs/validation.md, "The
  * vectorised pair law"): both give the same result bit for bit, only the
  * speed differs. AUTO: the environment's MILLSIM_SIMD (auto | scalar |
- * avx2; unset or empty: auto), and auto is scalar (the AVX2 path is not
- * yet faster). Any other value of MILLSIM_SIMD, or of ms_run_opts.simd,
- * makes ms_run fail with MS_EINVAL naming it. AVX2 needs a CPU with it;
- * without, the run takes scalar (same result; performance.simd says). */
+ * avx2; unset or empty: auto), and auto is AVX2 where the CPU has it
+ * (the faster path), else scalar. Any other value of MILLSIM_SIMD, or of
+ * ms_run_opts.simd, makes ms_run fail with MS_EINVAL naming it. AVX2 needs a
+ * CPU with it; without, the run takes scalar (same result; performance.simd
+ * says). */
 enum ms_simd { MS_SIMD_AUTO = 0, MS_SIMD_SCALAR = 1, MS_SIMD_AVX2 = 2 };
 
 /* The path called name ("auto", "scalar" or "avx2"), or -1. */
