@@ -190,7 +190,10 @@ void dem_mesh_walls(struct dem *d, int i, struct dem_tally *ta,
 
 /* Each medium's candidate triangles: those within r + skin/2 of it now
  * (jar frame), so, like the neighbour list, valid until the next rebuild
- * (dem_mesh.c; called by dem_list_rebuild after renumbering). */
+ * (dem_mesh.c; called by dem_list_rebuild after renumbering). Also the
+ * mesh's escape check, from the same pass over the cells: MS_EUNSTABLE
+ * when a medium is outside the jar by more than half its radius (the
+ * lists are then complete but the run has blown up). */
 MS_MUST_CHECK ms_err dem_mesh_candidates(struct dem *d);
 
 /* Mark every near list stale after dem_mesh_candidates has rebuilt the

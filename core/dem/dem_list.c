@@ -92,14 +92,15 @@ static int grow_new(struct dem *d, long need)
 }
 
 /* Is any medium outside the chamber by more than half its radius, or not
- * finite? Then the run has blown up. */
+ * finite? Then the run has blown up. (A mesh chamber's media are checked
+ * by dem_mesh_candidates, in its pass over their cells' triangles.) */
 static int escaped(const struct dem *d)
 {
     for (int i = 0; i < d->n; i++) {
         const double *p = &d->xj[3 * i];
         if (!isfinite(p[0]) || !isfinite(p[1]) || !isfinite(p[2]))
             return 1;
-        if ((d->p.walls || d->p.geom.mesh) &&
+        if (d->p.walls && !d->p.geom.mesh &&
             chamber_min_gap(&d->p.geom, p) < -0.5 * d->r)
             return 1;
     }

@@ -436,6 +436,66 @@ static int fold_patches(const struct mesh_grid *g, const int *list, int n,
     return nf;
 }
 
+/* The nearest triangle measured so far by cand_within: squared distance,
+ * closest point in the face's interior, plane distance. */
+struct nearest {
+    double d2, s;
+    int face;
+};
+
+/* mtri_within (meshgrid.h) for the candidate list, which also keeps in
+ * *nb the nearest triangle it measures. Every triangle within dist of p
+ * passes the bounds (lower bounds, with slack) and is measured, so when
+ * nb->d2 < dist^2 it is the nearest of all the triangles tested, the
+ * first of equals in list order: the one mesh_grid_gap finds. */
+static int cand_within(const struct mtri *t, const double p[3], double dist,
+                       struct nearest *nb)
+{
+    double s = vdot(t->n, p) - t->off, em = 0.0;
+    if (s <= -dist || s >= dist)
+        return 0;
+    for (int k = 0; k < 3; k++) {
+        double e = vdot(t->m[k], p) - t->eo[k];
+        if (e >= dist)
+            return 0;
+        em = e > em ? e : em;
+    }
+    if (s * s + em * em > dist * dist * (1.0 + 1e-9))
+        return 0;
+    double q[3], dx[3];
+    int region = mtri_closest(t, p, q);
+    for (int k = 0; k < 3; k++)
+        dx[k] = q[k] - p[k];
+    double e2 = vdot(dx, dx);
+    if (e2 < nb->d2) {
+        nb->d2 = e2;
+        nb->s = s;
+        nb->face = region == MT_FACE;
+    }
+    return e2 < dist * dist;
+}
+
+/* Has the medium at p, in a surface cell, left the chamber by more than
+ * half its radius (dem_list.c's escape check: mesh_grid_gap < -r/2)? nb:
+ * the nearest triangle of its cell within cut of p (nb->d2 >= cut^2 if
+ * none). Within r/2 of the wall it has not, whatever the side; else the
+ * side is the nearest face's (the segment to a point inside a face
+ * crosses no other triangle, so p is on the side its plane says), or,
+ * nearest an edge or a vertex or farther than cut from every triangle
+ * (then more than r/2 from the wall on either side), the ray's. */
+static int mesh_escaped(const struct mesh_grid *g, const double p[3],
+                        const struct nearest *nb, double cut, double r)
+{
+    if (nb->d2 < cut * cut) {
+        double dist = sqrt(nb->d2);
+        if (dist <= 0.5 * r)
+            return 0;
+        if (nb->face && nb->s != 0.0)
+            return nb->s > 0.0;
+    }
+    return !mesh_grid_inside(g, p);
+}
+
 ms_err dem_mesh_candidates(struct dem *d)
 {
     const struct mesh_grid *g = d->p.geom.mesh;
@@ -446,20 +506,27 @@ ms_err dem_mesh_candidates(struct dem *d)
      * smooth patch) */
     const double cut = d->r + 0.5 * d->skin + g->bulge_max;
     long nm = 0;
+    int out = 0; /* some medium has left the chamber (mesh_escaped) */
     for (int i = 0; i < d->n; i++) {
         d->mstart[i] = (int)nm;
         const double *p = &d->xj[3 * i];
         int c = mesh_grid_cell(g, p);
-        if (c < 0 || g->cls[c] != CELL_SURF)
+        if (c < 0 || g->cls[c] != CELL_SURF) {
+            /* beyond reach of the wall: outside the grid or an empty
+             * cell outside the jar is out by more than r/2 */
+            out |= c < 0 || g->cls[c] == CELL_OUT;
             continue;
+        }
         const long m0 = nm;
+        struct nearest nb = {cut * cut, 0.0, 0};
         for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
-            if (!mtri_within(&g->t[g->clist[e]], p, cut))
+            if (!cand_within(&g->t[g->clist[e]], p, cut, &nb))
                 continue;
             if (mlist_room(d, nm) != MS_OK)
                 return MS_ENOMEM;
             d->mlist[nm++] = g->clist[e];
         }
+        out |= !out && mesh_escaped(g, p, &nb, cut, d->r);
         /* a folding plane patch is listed once, as -1 - its patch number,
          * where its first triangle was */
         int pid[MAXPATCH];
@@ -483,6 +550,8 @@ ms_err dem_mesh_candidates(struct dem *d)
     }
     d->mstart[d->n] = (int)nm;
     d->mcut = cut;
+    if (out)
+        return MS_EUNSTABLE;
     return dem_mesh_near_reset(d); /* the steps' near lists */
 }
 

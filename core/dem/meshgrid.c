@@ -311,8 +311,8 @@ static int cell_index(const struct mesh_grid *g, int k, double x)
 }
 
 /*
- * Inside? Parity of the crossings of a ray from p along a grid axis
- * (Jordan; e.g. O'Rourke, Computational Geometry in C, §7.4), up to the
+ * Is p inside the jar? Parity of the crossings of a ray from p along a grid
+ * axis (Jordan; e.g. O'Rourke, Computational Geometry in C, §7.4), up to the
  * first empty cell: its class (the flood fill's) is the side the ray is on
  * there, so p is on it when the crossings before it are even (the grid's
  * border cells are empty and outside). Of the six axis directions the ray
@@ -334,7 +334,7 @@ static int cell_index(const struct mesh_grid *g, int k, double x)
  * that face whose shortest ray ran down through it, as in server_harden's
  * cube jar centred on its edge, lost the crossing and was classed outside.)
  */
-static int inside(const struct mesh_grid *g, const double p[3])
+int mesh_grid_inside(const struct mesh_grid *g, const double p[3])
 {
     const double hair[3] = {0.4142135623730950, 0.7071067811865476,
                             0.5772156649015329};
@@ -438,5 +438,5 @@ double mesh_grid_gap(const struct mesh_grid *g, const double p[3])
      * vertex, nothing within reach) the parity of a ray's crossings. */
     if (face && s_best != 0.0)
         return s_best < 0.0 ? dist : -dist;
-    return inside(g, p) ? dist : -dist;
+    return mesh_grid_inside(g, p) ? dist : -dist;
 }

@@ -289,4 +289,12 @@ static inline int mtri_within(const struct mtri *t, const double p[3],
  */
 double mesh_grid_gap(const struct mesh_grid *g, const double p[3]);
 
+/*
+ * Is p inside the jar? The sign of mesh_grid_gap where its nearest point
+ * is on an edge or a vertex: the parity of a grid-axis ray's crossings up
+ * to the first empty cell (meshgrid.c). 0 outside the grid. Exact but for
+ * points within about 1e-7 cell sides of the surface.
+ */
+int mesh_grid_inside(const struct mesh_grid *g, const double p[3]);
+
 #endif /* MILLSIM_MESHGRID_H */
