@@ -15,6 +15,14 @@
  * patch, and a listed patch must have the medium projecting inside it; at
  * the lid's centre, where every fan sliver is within r, the list holds
  * a few entries, not the thousand slivers.
+ *
+ * The escape check (dem_mesh_candidates: a medium outside the jar by more
+ * than r/2 fails the run) and the parity ray under it (mesh_grid_inside)
+ * against the truth, in a 50 mm cube jar whose centre is on an edge of
+ * the cube, as in server_harden's off-centre job: there the jar frame's
+ * lowest faces lie on cell boundaries, where a ray down through them once
+ * lost its crossing; and against mesh_grid_gap in the 4096-segment
+ * cylinder.
  */
 #include <math.h>
 #include <stdio.h>
@@ -212,8 +220,126 @@ static void test_near_lists(void)
     ms_mesh_free(&m);
 }
 
+/* Does dem_mesh_candidates call the one medium d holds, at p, escaped? */
+static int cand_escaped(struct dem *d, const double p[3])
+{
+    memcpy(d->xj, p, 3 * sizeof *d->xj);
+    ms_err err = dem_mesh_candidates(d);
+    CHECK(err == MS_OK || err == MS_EUNSTABLE);
+    return err == MS_EUNSTABLE;
+}
+
+/* A one-medium dem of radius r in grid g (free with free_one). */
+static struct dem *one_medium(struct mesh_grid *g, double r)
+{
+    struct dem *d = calloc(1, sizeof *d);
+    d->n = 1;
+    d->r = r;
+    d->skin = SKIN_FRACTION * 2.0 * r;
+    d->p.geom.mesh = g;
+    d->xj = calloc(3, sizeof *d->xj);
+    d->mstart = calloc(2, sizeof *d->mstart);
+    return d;
+}
+
+static void free_one(struct dem *d)
+{
+    free(d->xj);
+    free(d->mstart);
+    free(d->mlist);
+    free(d->mnear);
+    free(d->mnn);
+    free(d->mref);
+    free(d);
+}
+
+/* Signed distance to the wall of the box [lo, hi] (> 0 inside). */
+static double box_gap(const double lo[3], const double hi[3], const double p[3])
+{
+    double in = INFINITY, out2 = 0.0;
+    for (int k = 0; k < 3; k++) {
+        in = fmin(in, fmin(p[k] - lo[k], hi[k] - p[k]));
+        double e = fmax(lo[k] - p[k], fmax(p[k] - hi[k], 0.0));
+        out2 += e * e;
+    }
+    return in > 0.0 ? in : out2 > 0.0 ? -sqrt(out2) : in;
+}
+
+static void test_escape_cube(void)
+{
+    /* a 50 mm cube (mm), outward winding, its centre put on its edge */
+    const double v[8][3] = {{0, 0, 0},  {50, 0, 0},  {50, 50, 0},  {0, 50, 0},
+                            {0, 0, 50}, {50, 0, 50}, {50, 50, 50}, {0, 50, 50}};
+    const int f[12][3] = {{0, 2, 1}, {0, 3, 2}, {4, 5, 6}, {4, 6, 7},
+                          {0, 1, 5}, {0, 5, 4}, {1, 2, 6}, {1, 6, 5},
+                          {2, 3, 7}, {2, 7, 6}, {3, 0, 4}, {3, 4, 7}};
+    double soup[12 * 9];
+    for (int t = 0; t < 12; t++)
+        for (int c = 0; c < 3; c++)
+            memcpy(&soup[9 * t + 3 * c], v[f[t][c]], sizeof v[0]);
+    struct ms_mesh m;
+    CHECK(ms_mesh_build(soup, 12, &m, msg, sizeof msg) == MS_OK);
+    struct ms_chamber ch;
+    memset(&ch, 0, sizeof ch);
+    ch.shape = MS_SHAPE_MESH;
+    ch.mesh = &m;
+    ch.mesh_scale = 1e-3;
+    ch.mesh_axis = 2;
+    const double cen[3] = {0, 0, 25};
+    memcpy(ch.mesh_center, cen, sizeof cen);
+    const double r = 2.5e-3;
+    ms_err err;
+    struct mesh_grid *g =
+        mesh_grid_new(&ch, MESH_REACH * r, &err, msg, sizeof msg);
+    CHECK(g != NULL);
+    if (!g) {
+        ms_mesh_free(&m);
+        return;
+    }
+    CHECK(mesh_smooth_build(g, &m, r) == 0);
+    CHECK(mesh_patch_build(g, &m) == 0);
+    const double lo[3] = {0, 0, -0.025}, hi[3] = {0.05, 0.05, 0.025};
+    struct dem *d = one_medium(g, r);
+    long n = 0, wrong_side = 0, wrong_escape = 0, wrong_gap = 0, escapes = 0;
+    long near_low = 0;
+    const double margin = 3.0 * g->reach;
+    for (int it = 0; it < 20000; it++) {
+        double p[3];
+        for (int k = 0; k < 3; k++)
+            p[k] = lo[k] - margin + (hi[k] - lo[k] + 2 * margin) * uniform();
+        /* most points near a face, a third near a lowest one */
+        int k = (int)(3.0 * uniform()), w = (int)(3.0 * uniform());
+        if (w < 2)
+            p[k] = (w == 0 ? lo[k] : hi[k]) + 3.0 * r * (2.0 * uniform() - 1.0);
+        double sd = box_gap(lo, hi, p);
+        if (fabs(sd) < 1e-9 || fabs(sd + 0.5 * r) < 1e-9)
+            continue; /* on the wall or on the threshold: either answer */
+        n++;
+        near_low += w == 0 && fabs(sd) < g->reach;
+        if (mesh_grid_cell(g, p) >= 0)
+            wrong_side += mesh_grid_inside(g, p) != (sd > 0.0);
+        int esc = cand_escaped(d, p);
+        escapes += esc;
+        wrong_escape += esc != (sd < -0.5 * r);
+        wrong_gap += esc != (mesh_grid_gap(g, p) < -0.5 * r);
+    }
+    printf("  cube centred on its edge: %ld points (%ld within reach of a "
+           "lowest face), %ld escaped; %ld on the wrong side, %ld escape "
+           "verdicts wrong, %ld unlike mesh_grid_gap's\n",
+           n, near_low, escapes, wrong_side, wrong_escape, wrong_gap);
+    CHECK(near_low > 2000);
+    CHECK(escapes > n / 10 && escapes < n - n / 10);
+    CHECK(wrong_side == 0);
+    CHECK(wrong_escape == 0);
+    CHECK(wrong_gap == 0);
+    free_one(d);
+    mesh_grid_free(g);
+    ms_mesh_free(&m);
+}
+
 int main(void)
 {
     RUN(test_near_lists);
+    RUN(test_escape_cube);
     return check_report();
 }
