@@ -184,9 +184,25 @@ MS_MUST_CHECK ms_err dem_list_rebuild(struct dem *d);
 struct ev_buf; /* dem_events.h */
 
 /* The wall contacts of medium i in a mesh chamber (dem_mesh.c); eb: the
- * block's collision-log buffer, or NULL. */
-void dem_mesh_walls(struct dem *d, int i, struct dem_tally *ta,
-                    struct ev_buf *eb, double *uel);
+ * block's collision-log buffer, or NULL. dem_mesh_walls below calls it
+ * only for a medium that has candidates or an active contact. */
+void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
+                       struct ev_buf *eb, double *uel);
+
+/* The same, for every medium at every step: one away from the walls (no
+ * candidate triangle since the last rebuild, no contact to end; most of
+ * a charge) costs a test, not a call (docs/meshes.md#speed). Inline, as
+ * dem_mesh_near below. */
+static inline void dem_mesh_walls(struct dem *d, int i, struct dem_tally *ta,
+                                  struct ev_buf *eb, double *uel)
+{
+    const struct mslot *sl = &d->msl[MSLOT * i];
+    int active = 0;
+    for (int s = 0; s < MSLOT; s++)
+        active |= sl[s].w.active;
+    if (active || d->mstart[i + 1] > d->mstart[i])
+        dem_mesh_walls_of(d, i, ta, eb, uel);
+}
 
 /* Each medium's candidate triangles: those within r + skin/2 of it now
  * (jar frame), so, like the neighbour list, valid until the next rebuild

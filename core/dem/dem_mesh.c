@@ -555,8 +555,8 @@ ms_err dem_mesh_candidates(struct dem *d)
     return dem_mesh_near_reset(d); /* the steps' near lists */
 }
 
-void dem_mesh_walls(struct dem *d, int i, struct dem_tally *ta,
-                    struct ev_buf *eb, double *uel)
+void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
+                       struct ev_buf *eb, double *uel)
 {
     const struct mesh_grid *g = d->p.geom.mesh;
     struct mslot *sl = &d->msl[MSLOT * i];
