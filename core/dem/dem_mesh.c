@@ -273,11 +273,21 @@ static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
 static int covered(const struct mesh_grid *g, const struct hit *h, int nh,
                    const double q[3], double tol2)
 {
+    /* (a slack of 1e-3 tol, far above the plane distance's rounding: a
+     * few 1e-17 m in a jar of 0.1 m, against tol = 1e-6 r) */
+    const double tol = sqrt(tol2) * (1.0 + 1e-3);
     for (int b = 0; b < nh; b++) {
         if (!h[b].face)
             continue;
+        /* q farther than tol from the triangle's plane is farther from
+         * the triangle: no closest point needed (the side wall's edges
+         * beside a lid's face hit) */
+        const struct mtri *t = &g->t[h[b].tri];
+        const double s = vdot(t->n, q) - t->off;
+        if (s > tol || s < -tol)
+            continue;
         double c[3], d[3];
-        mtri_closest(&g->t[h[b].tri], q, c);
+        mtri_closest(t, q, c);
         for (int k = 0; k < 3; k++)
             d[k] = c[k] - q[k];
         if (vdot(d, d) <= tol2)
