@@ -157,11 +157,46 @@ static int tri_near_cell(const struct mesh_grid *g, int i, int x, int y, int z)
     return vdot(d, d) <= lim * lim;
 }
 
-/* Count (fill = 0), then fill, the CSR lists: the same cells both times. */
-static long list_pass(struct mesh_grid *g, int *cur, int fill)
+/* The count pass's record of its entries, so the fill need not test the
+ * cells again: cell[tstart[i] .. tstart[i + 1]) are triangle i's cells,
+ * in the order the pass found them. Kept only up to REC_MAX entries (a
+ * bigger grid is filled by a second pass, as before: the same lists). */
+#define REC_MAX (16L * 1024 * 1024)
+struct list_rec {
+    int *cell;
+    long n, cap;
+    long *tstart; /* nt + 1 */
+    int ok;
+};
+
+/* Append cell c to rec; on failure or beyond REC_MAX stop recording. */
+static void rec_add(struct list_rec *rec, int c)
+{
+    if (!rec->ok)
+        return;
+    if (rec->n == rec->cap) {
+        long cap = rec->cap ? 2 * rec->cap : 65536;
+        int *nc = cap <= REC_MAX ? realloc(rec->cell, (size_t)cap * sizeof *nc)
+                                 : NULL;
+        if (!nc) {
+            rec->ok = 0;
+            return;
+        }
+        rec->cell = nc;
+        rec->cap = cap;
+    }
+    rec->cell[rec->n++] = c;
+}
+
+/* Count (fill = 0, recording into rec if not NULL), then fill, the CSR
+ * lists: the same cells both times. */
+static long list_pass(struct mesh_grid *g, int *cur, int fill,
+                      struct list_rec *rec)
 {
     long total = 0;
     for (int i = 0; i < g->nt; i++) {
+        if (rec && rec->ok)
+            rec->tstart[i] = rec->n;
         int c0[3], c1[3];
         tri_cells(g, i, c0, c1);
         for (int z = c0[2]; z <= c1[2]; z++)
@@ -170,14 +205,19 @@ static long list_pass(struct mesh_grid *g, int *cur, int fill)
                     if (!tri_near_cell(g, i, x, y, z))
                         continue;
                     int c = (z * g->nc[1] + y) * g->nc[0] + x;
-                    if (fill)
+                    if (fill) {
                         g->clist[cur[c]++] = i;
-                    else
+                    } else {
                         g->cstart[c + 1]++;
+                        if (rec)
+                            rec_add(rec, c);
+                    }
                     if (++total > MAX_ENTRIES)
                         return -1;
                 }
     }
+    if (rec && rec->ok)
+        rec->tstart[g->nt] = rec->n;
     return total;
 }
 
@@ -187,7 +227,16 @@ static int fill_lists(struct mesh_grid *g, size_t ncell, char *msg,
     g->cstart = calloc(ncell + 1, sizeof *g->cstart);
     if (!g->cstart)
         return -1;
-    long total = list_pass(g, NULL, 0);
+    struct list_rec rec = {NULL, 0, 0, NULL, 1};
+    rec.tstart = malloc(((size_t)g->nt + 1) * sizeof *rec.tstart);
+    rec.ok = rec.tstart != NULL;
+    long total = list_pass(g, NULL, 0, &rec);
+    if (total < 0 || !rec.ok) {
+        free(rec.cell);
+        free(rec.tstart);
+        rec.cell = NULL;
+        rec.tstart = NULL;
+    }
     if (total < 0) {
         snprintf(msg, msglen,
                  "chamber.mesh: indexing the mesh needs more than %ld "
@@ -202,11 +251,21 @@ static int fill_lists(struct mesh_grid *g, size_t ncell, char *msg,
     int *cur = malloc(ncell * sizeof *cur);
     if (!g->clist || !cur) {
         free(cur);
+        free(rec.cell);
+        free(rec.tstart);
         return -1;
     }
     memcpy(cur, g->cstart, ncell * sizeof *cur);
-    list_pass(g, cur, 1);
+    if (rec.tstart) { /* the count pass's cells, in its order */
+        for (int i = 0; i < g->nt; i++)
+            for (long e = rec.tstart[i]; e < rec.tstart[i + 1]; e++)
+                g->clist[cur[rec.cell[e]]++] = i;
+    } else {
+        list_pass(g, cur, 1, NULL);
+    }
     free(cur);
+    free(rec.cell);
+    free(rec.tstart);
     return 0;
 }
 
