@@ -145,6 +145,7 @@ void dem_free(struct dem *d)
     free(d->mstart);
     free(d->mlist);
     free(d->mnear);
+    free(d->mpl);
     free(d->mnn);
     free(d->mref);
     free(d->pairs_tmp);

@@ -112,6 +112,7 @@ struct dem {
     double mcut;      /* mesh: the distance of those candidates */
     int *mnear, *mnn; /* mesh: near lists (dem_mesh_near.c), stale if < 0 */
     double *mref;     /* mesh: where each near list was taken */
+    double *mpl;      /* mesh: each near-list entry's plane n, off (4 each) */
     long mncap;
 
     int *nstart; /* n + 1 */

@@ -173,13 +173,25 @@ static int smooth_hit(const struct mtri *t, const double p[3], double r,
 /* The triangles within r of p, the MAXHIT deepest (at the centre of a
  * lid's fan, every fan triangle is within r). A triangle of a smooth
  * patch (t->smooth) is searched within r + its bulge and then measured
- * to the smooth surface (smooth_hit). */
+ * to the smooth surface (smooth_hit). pl: the entries' planes (n, off;
+ * dem_mesh_near.c), or NULL. */
 static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
-                     const double p[3], double r, struct hit *h)
+                     const double *pl, const double p[3], double r,
+                     struct hit *h)
 {
     int nh = 0;
     const double r2 = r * r;
+    /* the widest plane test below (r + the largest bulge): an entry whose
+     * plane is that far is rejected from its copied plane alone, the
+     * same bits as the triangle's own (the same vdot of the same
+     * numbers) */
+    const double lim_max = r + g->bulge_max;
     for (int e = 0; e < ncand; e++) {
+        if (pl) {
+            double s = vdot(&pl[4 * e], p) - pl[4 * e + 3];
+            if (s <= -lim_max || s >= lim_max)
+                continue;
+        }
         if (cand[e] < 0) { /* a plane patch: its face (dem_mesh_candidates) */
             const struct mtri *t = &g->t[-1 - cand[e]];
             double s = vdot(t->n, p) - t->off;
@@ -573,7 +585,10 @@ void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
     struct hit h[MAXHIT];
     const int *cand;
     const int nc = dem_mesh_near(d, i, &cand); /* dem_mesh_near.c */
-    int nh = nc > 0 ? find_hits(g, cand, nc, &d->xj[3 * i], d->r, h) : 0;
+    const int c0 = d->mstart[i];
+    const double *pl =
+        nc > 0 && cand == &d->mnear[c0] ? &d->mpl[4 * (size_t)c0] : NULL;
+    int nh = nc > 0 ? find_hits(g, cand, nc, pl, &d->xj[3 * i], d->r, h) : 0;
     if (!g->per_triangle && nh > 1)
         nh = merge_hits(g, h, nh, d->r);
     int taken[MSLOT] = {0};

@@ -25,7 +25,11 @@
  * (s = MESH_NEAR_SKIN skin, dem_int.h.) A medium with at most MESH_NEAR_MIN
  * candidates steps with the candidates themselves (a superset of its near list
  * in the same order: the same hits). A near list lives in the rebuild's storage
- * layout (mnear[mstart[i] .. mstart[i] + mnn[i])); mnn[i] < 0 marks it stale.
+ * layout (mnear[mstart[i] .. mstart[i] + mnn[i])), each entry's plane (n, off:
+ * a patch's, or the triangle's) beside it in mpl, four doubles an entry, so a
+ * step rejects most entries without reading the triangle's 304-byte record
+ * (on a fine mesh the records are tens of MB, and a near list's are scattered
+ * over them); mnn[i] < 0 marks it stale.
  * Medium i's list is written only by the worker that owns i.
  */
 #include <stdlib.h>
@@ -46,6 +50,10 @@ ms_err dem_mesh_near_reset(struct dem *d)
         if (!nl)
             return MS_ENOMEM;
         d->mnear = nl;
+        double *pl = realloc(d->mpl, 4 * (size_t)d->mcap * sizeof *pl);
+        if (!pl)
+            return MS_ENOMEM;
+        d->mpl = pl;
         d->mncap = d->mcap;
     }
     for (int i = 0; i < d->n; i++)
@@ -65,14 +73,21 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
     int nn = 0;
     for (int e = c0; e < c0 + nc; e++) {
         const int x = d->mlist[e];
+        const struct mtri *t = &g->t[x < 0 ? -1 - x : x];
         if (x < 0) { /* a plane patch (dem_mesh.c): its plane's distance */
-            const struct mtri *t = &g->t[-1 - x];
             double s = vdot(t->n, p) - t->off;
-            if (s > -cut && s < cut)
-                d->mnear[c0 + nn++] = x;
-        } else if (mtri_within(&g->t[x], p, cut)) {
-            d->mnear[c0 + nn++] = x;
+            if (!(s > -cut && s < cut))
+                continue;
+        } else if (!mtri_within(t, p, cut)) {
+            continue;
         }
+        /* the plane beside the index: a step's first test reads these
+         * 32 bytes, not the triangle's record (find_hits, dem_mesh.c) */
+        double *pl = &d->mpl[4 * ((size_t)c0 + (size_t)nn)];
+        for (int k = 0; k < 3; k++)
+            pl[k] = t->n[k];
+        pl[3] = t->off;
+        d->mnear[c0 + nn++] = x;
     }
     for (int k = 0; k < 3; k++)
         ref[k] = p[k];

@@ -213,6 +213,7 @@ static void test_near_lists(void)
     free(d->mstart);
     free(d->mlist);
     free(d->mnear);
+    free(d->mpl);
     free(d->mnn);
     free(d->mref);
     free(d);
@@ -248,6 +249,7 @@ static void free_one(struct dem *d)
     free(d->mstart);
     free(d->mlist);
     free(d->mnear);
+    free(d->mpl);
     free(d->mnn);
     free(d->mref);
     free(d);
