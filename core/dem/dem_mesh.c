@@ -498,7 +498,7 @@ static int cand_within(const struct mtri *t, const double p[3], double dist,
 }
 
 /* Has the medium at p, in a surface cell, left the chamber by more than
- * half its radius (dem_list.c's escape check: mesh_grid_gap < -r/2)? nb:
+ * half its radius (the escape check: mesh_grid_gap < -r/2)? nb:
  * the nearest triangle of its cell within cut of p (nb->d2 >= cut^2 if
  * none). Within r/2 of the wall it has not, whatever the side; else the
  * side is the nearest face's (the segment to a point inside a face

@@ -1,7 +1,8 @@
 /*
  * meshgrid.c — the jar-frame mesh and its cell grid (core/dem/meshgrid.h):
- * transform, index, classify the empty cells, and the signed gap that
- * placement and the escape check use. Geometry only; the contact law is
+ * transform, index, classify the empty cells, the signed gap that
+ * placement uses and the inside test under it and under the escape check
+ * (dem_mesh.c). Geometry only; the contact law is
  * the analytic walls' (dem_wall.h, used by dem_mesh.c).
  */
 #include "meshgrid.h"

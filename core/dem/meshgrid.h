@@ -285,7 +285,9 @@ static inline int mtri_within(const struct mtri *t, const double p[3],
  * Signed gap from p to the jar wall: the distance to the nearest triangle,
  * positive inside the jar, negative outside; a point farther than reach
  * from every triangle gets +-reach (so it is a lower bound of the
- * clearance: all that placement and the escape check ask).
+ * clearance: all that placement asks). The escape check asks the same
+ * question of the same nearest triangle (dem_mesh.c: mesh_escaped), from
+ * the candidates' pass.
  */
 double mesh_grid_gap(const struct mesh_grid *g, const double p[3]);
 
