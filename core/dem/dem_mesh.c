@@ -173,13 +173,25 @@ static int smooth_hit(const struct mtri *t, const double p[3], double r,
 /* The triangles within r of p, the MAXHIT deepest (at the centre of a
  * lid's fan, every fan triangle is within r). A triangle of a smooth
  * patch (t->smooth) is searched within r + its bulge and then measured
- * to the smooth surface (smooth_hit). */
+ * to the smooth surface (smooth_hit). pl: the entries' planes (n, off;
+ * dem_mesh_near.c), or NULL. */
 static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
-                     const double p[3], double r, struct hit *h)
+                     const double *pl, const double p[3], double r,
+                     struct hit *h)
 {
     int nh = 0;
     const double r2 = r * r;
+    /* the widest plane test below (r + the largest bulge): an entry whose
+     * plane is that far is rejected from its copied plane alone, the
+     * same bits as the triangle's own (the same vdot of the same
+     * numbers) */
+    const double lim_max = r + g->bulge_max;
     for (int e = 0; e < ncand; e++) {
+        if (pl) {
+            double s = vdot(&pl[4 * e], p) - pl[4 * e + 3];
+            if (s <= -lim_max || s >= lim_max)
+                continue;
+        }
         if (cand[e] < 0) { /* a plane patch: its face (dem_mesh_candidates) */
             const struct mtri *t = &g->t[-1 - cand[e]];
             double s = vdot(t->n, p) - t->off;
@@ -273,11 +285,21 @@ static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
 static int covered(const struct mesh_grid *g, const struct hit *h, int nh,
                    const double q[3], double tol2)
 {
+    /* (a slack of 1e-3 tol, far above the plane distance's rounding: a
+     * few 1e-17 m in a jar of 0.1 m, against tol = 1e-6 r) */
+    const double tol = sqrt(tol2) * (1.0 + 1e-3);
     for (int b = 0; b < nh; b++) {
         if (!h[b].face)
             continue;
+        /* q farther than tol from the triangle's plane is farther from
+         * the triangle: no closest point needed (the side wall's edges
+         * beside a lid's face hit) */
+        const struct mtri *t = &g->t[h[b].tri];
+        const double s = vdot(t->n, q) - t->off;
+        if (s > tol || s < -tol)
+            continue;
         double c[3], d[3];
-        mtri_closest(&g->t[h[b].tri], q, c);
+        mtri_closest(t, q, c);
         for (int k = 0; k < 3; k++)
             d[k] = c[k] - q[k];
         if (vdot(d, d) <= tol2)
@@ -436,6 +458,66 @@ static int fold_patches(const struct mesh_grid *g, const int *list, int n,
     return nf;
 }
 
+/* The nearest triangle measured so far by cand_within: squared distance,
+ * closest point in the face's interior, plane distance. */
+struct nearest {
+    double d2, s;
+    int face;
+};
+
+/* mtri_within (meshgrid.h) for the candidate list, which also keeps in
+ * *nb the nearest triangle it measures. Every triangle within dist of p
+ * passes the bounds (lower bounds, with slack) and is measured, so when
+ * nb->d2 < dist^2 it is the nearest of all the triangles tested, the
+ * first of equals in list order: the one mesh_grid_gap finds. */
+static int cand_within(const struct mtri *t, const double p[3], double dist,
+                       struct nearest *nb)
+{
+    double s = vdot(t->n, p) - t->off, em = 0.0;
+    if (s <= -dist || s >= dist)
+        return 0;
+    for (int k = 0; k < 3; k++) {
+        double e = vdot(t->m[k], p) - t->eo[k];
+        if (e >= dist)
+            return 0;
+        em = e > em ? e : em;
+    }
+    if (s * s + em * em > dist * dist * (1.0 + 1e-9))
+        return 0;
+    double q[3], dx[3];
+    int region = mtri_closest(t, p, q);
+    for (int k = 0; k < 3; k++)
+        dx[k] = q[k] - p[k];
+    double e2 = vdot(dx, dx);
+    if (e2 < nb->d2) {
+        nb->d2 = e2;
+        nb->s = s;
+        nb->face = region == MT_FACE;
+    }
+    return e2 < dist * dist;
+}
+
+/* Has the medium at p, in a surface cell, left the chamber by more than
+ * half its radius (the escape check: mesh_grid_gap < -r/2)? nb:
+ * the nearest triangle of its cell within cut of p (nb->d2 >= cut^2 if
+ * none). Within r/2 of the wall it has not, whatever the side; else the
+ * side is the nearest face's (the segment to a point inside a face
+ * crosses no other triangle, so p is on the side its plane says), or,
+ * nearest an edge or a vertex or farther than cut from every triangle
+ * (then more than r/2 from the wall on either side), the ray's. */
+static int mesh_escaped(const struct mesh_grid *g, const double p[3],
+                        const struct nearest *nb, double cut, double r)
+{
+    if (nb->d2 < cut * cut) {
+        double dist = sqrt(nb->d2);
+        if (dist <= 0.5 * r)
+            return 0;
+        if (nb->face && nb->s != 0.0)
+            return nb->s > 0.0;
+    }
+    return !mesh_grid_inside(g, p);
+}
+
 ms_err dem_mesh_candidates(struct dem *d)
 {
     const struct mesh_grid *g = d->p.geom.mesh;
@@ -446,20 +528,27 @@ ms_err dem_mesh_candidates(struct dem *d)
      * smooth patch) */
     const double cut = d->r + 0.5 * d->skin + g->bulge_max;
     long nm = 0;
+    int out = 0; /* some medium has left the chamber (mesh_escaped) */
     for (int i = 0; i < d->n; i++) {
         d->mstart[i] = (int)nm;
         const double *p = &d->xj[3 * i];
         int c = mesh_grid_cell(g, p);
-        if (c < 0 || g->cls[c] != CELL_SURF)
+        if (c < 0 || g->cls[c] != CELL_SURF) {
+            /* beyond reach of the wall: outside the grid or an empty
+             * cell outside the jar is out by more than r/2 */
+            out |= c < 0 || g->cls[c] == CELL_OUT;
             continue;
+        }
         const long m0 = nm;
+        struct nearest nb = {cut * cut, 0.0, 0};
         for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
-            if (!mtri_within(&g->t[g->clist[e]], p, cut))
+            if (!cand_within(&g->t[g->clist[e]], p, cut, &nb))
                 continue;
             if (mlist_room(d, nm) != MS_OK)
                 return MS_ENOMEM;
             d->mlist[nm++] = g->clist[e];
         }
+        out |= !out && mesh_escaped(g, p, &nb, cut, d->r);
         /* a folding plane patch is listed once, as -1 - its patch number,
          * where its first triangle was */
         int pid[MAXPATCH];
@@ -483,18 +572,23 @@ ms_err dem_mesh_candidates(struct dem *d)
     }
     d->mstart[d->n] = (int)nm;
     d->mcut = cut;
+    if (out)
+        return MS_EUNSTABLE;
     return dem_mesh_near_reset(d); /* the steps' near lists */
 }
 
-void dem_mesh_walls(struct dem *d, int i, struct dem_tally *ta,
-                    struct ev_buf *eb, double *uel)
+void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
+                       struct ev_buf *eb, double *uel)
 {
     const struct mesh_grid *g = d->p.geom.mesh;
     struct mslot *sl = &d->msl[MSLOT * i];
     struct hit h[MAXHIT];
     const int *cand;
     const int nc = dem_mesh_near(d, i, &cand); /* dem_mesh_near.c */
-    int nh = nc > 0 ? find_hits(g, cand, nc, &d->xj[3 * i], d->r, h) : 0;
+    const int c0 = d->mstart[i];
+    const double *pl =
+        nc > 0 && cand == &d->mnear[c0] ? &d->mpl[4 * (size_t)c0] : NULL;
+    int nh = nc > 0 ? find_hits(g, cand, nc, pl, &d->xj[3 * i], d->r, h) : 0;
     if (!g->per_triangle && nh > 1)
         nh = merge_hits(g, h, nh, d->r);
     int taken[MSLOT] = {0};

@@ -1,7 +1,8 @@
 /*
  * meshgrid.c — the jar-frame mesh and its cell grid (core/dem/meshgrid.h):
- * transform, index, classify the empty cells, and the signed gap that
- * placement and the escape check use. Geometry only; the contact law is
+ * transform, index, classify the empty cells, the signed gap that
+ * placement uses and the inside test under it and under the escape check
+ * (dem_mesh.c). Geometry only; the contact law is
  * the analytic walls' (dem_wall.h, used by dem_mesh.c).
  */
 #include "meshgrid.h"
@@ -157,11 +158,46 @@ static int tri_near_cell(const struct mesh_grid *g, int i, int x, int y, int z)
     return vdot(d, d) <= lim * lim;
 }
 
-/* Count (fill = 0), then fill, the CSR lists: the same cells both times. */
-static long list_pass(struct mesh_grid *g, int *cur, int fill)
+/* The count pass's record of its entries, so the fill need not test the
+ * cells again: cell[tstart[i] .. tstart[i + 1]) are triangle i's cells,
+ * in the order the pass found them. Kept only up to REC_MAX entries (a
+ * bigger grid is filled by a second pass, as before: the same lists). */
+#define REC_MAX (16L * 1024 * 1024)
+struct list_rec {
+    int *cell;
+    long n, cap;
+    long *tstart; /* nt + 1 */
+    int ok;
+};
+
+/* Append cell c to rec; on failure or beyond REC_MAX stop recording. */
+static void rec_add(struct list_rec *rec, int c)
+{
+    if (!rec->ok)
+        return;
+    if (rec->n == rec->cap) {
+        long cap = rec->cap ? 2 * rec->cap : 65536;
+        int *nc = cap <= REC_MAX ? realloc(rec->cell, (size_t)cap * sizeof *nc)
+                                 : NULL;
+        if (!nc) {
+            rec->ok = 0;
+            return;
+        }
+        rec->cell = nc;
+        rec->cap = cap;
+    }
+    rec->cell[rec->n++] = c;
+}
+
+/* Count (fill = 0, recording into rec if not NULL), then fill, the CSR
+ * lists: the same cells both times. */
+static long list_pass(struct mesh_grid *g, int *cur, int fill,
+                      struct list_rec *rec)
 {
     long total = 0;
     for (int i = 0; i < g->nt; i++) {
+        if (rec && rec->ok)
+            rec->tstart[i] = rec->n;
         int c0[3], c1[3];
         tri_cells(g, i, c0, c1);
         for (int z = c0[2]; z <= c1[2]; z++)
@@ -170,14 +206,19 @@ static long list_pass(struct mesh_grid *g, int *cur, int fill)
                     if (!tri_near_cell(g, i, x, y, z))
                         continue;
                     int c = (z * g->nc[1] + y) * g->nc[0] + x;
-                    if (fill)
+                    if (fill) {
                         g->clist[cur[c]++] = i;
-                    else
+                    } else {
                         g->cstart[c + 1]++;
+                        if (rec)
+                            rec_add(rec, c);
+                    }
                     if (++total > MAX_ENTRIES)
                         return -1;
                 }
     }
+    if (rec && rec->ok)
+        rec->tstart[g->nt] = rec->n;
     return total;
 }
 
@@ -187,7 +228,16 @@ static int fill_lists(struct mesh_grid *g, size_t ncell, char *msg,
     g->cstart = calloc(ncell + 1, sizeof *g->cstart);
     if (!g->cstart)
         return -1;
-    long total = list_pass(g, NULL, 0);
+    struct list_rec rec = {NULL, 0, 0, NULL, 1};
+    rec.tstart = malloc(((size_t)g->nt + 1) * sizeof *rec.tstart);
+    rec.ok = rec.tstart != NULL;
+    long total = list_pass(g, NULL, 0, &rec);
+    if (total < 0 || !rec.ok) {
+        free(rec.cell);
+        free(rec.tstart);
+        rec.cell = NULL;
+        rec.tstart = NULL;
+    }
     if (total < 0) {
         snprintf(msg, msglen,
                  "chamber.mesh: indexing the mesh needs more than %ld "
@@ -202,11 +252,21 @@ static int fill_lists(struct mesh_grid *g, size_t ncell, char *msg,
     int *cur = malloc(ncell * sizeof *cur);
     if (!g->clist || !cur) {
         free(cur);
+        free(rec.cell);
+        free(rec.tstart);
         return -1;
     }
     memcpy(cur, g->cstart, ncell * sizeof *cur);
-    list_pass(g, cur, 1);
+    if (rec.tstart) { /* the count pass's cells, in its order */
+        for (int i = 0; i < g->nt; i++)
+            for (long e = rec.tstart[i]; e < rec.tstart[i + 1]; e++)
+                g->clist[cur[rec.cell[e]]++] = i;
+    } else {
+        list_pass(g, cur, 1, NULL);
+    }
     free(cur);
+    free(rec.cell);
+    free(rec.tstart);
     return 0;
 }
 
@@ -302,9 +362,17 @@ struct mesh_grid *mesh_grid_new(const struct ms_chamber *c, double reach,
     return g;
 }
 
+/* Cell index along axis k of coordinate x: the one formula of
+ * mesh_grid_cell, so a point on the boundary of two cells is in exactly
+ * one of them. */
+static int cell_index(const struct mesh_grid *g, int k, double x)
+{
+    return (int)floor((x - g->glo[k]) / g->h);
+}
+
 /*
- * Inside? Parity of the crossings of a ray from p along a grid axis
- * (Jordan; e.g. O'Rourke, Computational Geometry in C, §7.4), up to the
+ * Is p inside the jar? Parity of the crossings of a ray from p along a grid
+ * axis (Jordan; e.g. O'Rourke, Computational Geometry in C, §7.4), up to the
  * first empty cell: its class (the flood fill's) is the side the ray is on
  * there, so p is on it when the crossings before it are even (the grid's
  * border cells are empty and outside). Of the six axis directions the ray
@@ -313,49 +381,85 @@ struct mesh_grid *mesh_grid_new(const struct ms_chamber *c, double reach,
  * escape check at each rebuild ran along the whole layer's triangles).
  * The parity is the same along any ray out of a closed surface. The ray
  * starts a hair off p across its axis, by amounts no lattice or mesh
- * coordinate shares, so it meets no edge or vertex exactly; a crossing
- * counts in the cell that holds it, so a triangle listed in several cells
- * counts once.
+ * coordinate shares, so it meets no edge or vertex exactly.
+ *
+ * A crossing counts in the cell whose index cell_index gives its
+ * coordinate along the ray, so a triangle listed in several cells counts
+ * once, and a crossing on the boundary of two cells in exactly one. (A
+ * test of the cell's own bounds, lo <= x < lo + h with lo = glo + i h,
+ * lost it there: the upper bound of cell i - 1, computed as
+ * (glo + (i - 1) h) + h, and the lower bound of cell i, glo + i h, round
+ * apart. The grid starts 2 h + reach = 4 h below the mesh's box, so the
+ * mesh's lowest face in each axis lies on a cell boundary; a medium near
+ * that face whose shortest ray ran down through it, as in server_harden's
+ * cube jar centred on its edge, lost the crossing and was classed outside.)
  */
-static int inside(const struct mesh_grid *g, const double p[3])
+int mesh_grid_inside(const struct mesh_grid *g, const double p[3])
 {
-    const double py = p[1] + 1.234567e-7 * g->h * 0.7071067811865476,
-                 pz = p[2] + 1.234567e-7 * g->h * 0.5772156649015329;
-    const double q[3] = {p[0], py, pz};
-    int c0 = mesh_grid_cell(g, q);
-    if (c0 < 0)
-        return 0;
-    const int x0 = c0 % g->nc[0];
+    const double hair[3] = {0.4142135623730950, 0.7071067811865476,
+                            0.5772156649015329};
+    int best_a = 0, best_sg = 1, best_n = -1;
+    double q[3];
+    int ic[3];
+    for (int a = 0; a < 3; a++)
+        for (int sg = 1; sg >= -1; sg -= 2) {
+            double qa[3];
+            int ia[3];
+            for (int k = 0; k < 3; k++) {
+                qa[k] = p[k] + (k == a ? 0.0 : 1.234567e-7 * g->h * hair[k]);
+                double f = floor((qa[k] - g->glo[k]) / g->h);
+                if (!(f >= 0.0 && f < (double)g->nc[k]))
+                    return 0;
+                ia[k] = (int)f;
+            }
+            const int stride[3] = {1, g->nc[0], g->nc[0] * g->nc[1]};
+            const int c = (ia[2] * g->nc[1] + ia[1]) * g->nc[0] + ia[0];
+            int n = 1, x = ia[a] + sg;
+            while (x >= 0 && x < g->nc[a] &&
+                   g->cls[c + n * sg * stride[a]] == CELL_SURF &&
+                   (best_n < 0 || n < best_n)) {
+                n++;
+                x += sg;
+            }
+            if (best_n < 0 || n < best_n) {
+                best_n = n;
+                best_a = a;
+                best_sg = sg;
+                for (int k = 0; k < 3; k++) {
+                    q[k] = qa[k];
+                    ic[k] = ia[k];
+                }
+            }
+        }
+    const int a = best_a, u = (a + 1) % 3, v = (a + 2) % 3;
+    const int stride = a == 0 ? 1 : a == 1 ? g->nc[0] : g->nc[0] * g->nc[1];
+    const int c0 = (ic[2] * g->nc[1] + ic[1]) * g->nc[0] + ic[0];
     int cross = 0;
-    for (int x = x0; x < g->nc[0]; x++) {
-        int c = c0 - x0 + x;
-        /* An empty cell ahead: its class (the flood fill's) is the side
-         * the ray is on there, so p is on it when the crossings before it
-         * are even. The ray stops at the first one instead of running to
-         * the grid's end (a medium's escape check at each rebuild was
-         * most of the mesh's cost of a rebuild in a 16k-triangle jar). */
-        if (x > x0 && g->cls[c] != CELL_SURF)
-            return cross ^ (g->cls[c] == CELL_IN);
-        double xlo = g->glo[0] + x * g->h, xhi = xlo + g->h;
+    for (int n = 0; n < best_n; n++) {
+        const int x = ic[a] + n * best_sg, c = c0 + n * best_sg * stride;
         for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
             const struct mtri *t = &g->t[g->clist[e]];
-            /* (y, z) barycentric coordinates of the ray in the triangle */
-            double by = t->b[1] - t->a[1], bz = t->b[2] - t->a[2];
-            double cy = t->c[1] - t->a[1], cz = t->c[2] - t->a[2];
-            double det = by * cz - bz * cy;
+            /* (u, v) barycentric coordinates of the ray in the triangle */
+            double bu = t->b[u] - t->a[u], bv = t->b[v] - t->a[v];
+            double cu = t->c[u] - t->a[u], cv = t->c[v] - t->a[v];
+            double det = bu * cv - bv * cu;
             if (det == 0.0)
                 continue; /* parallel to the ray */
-            double ry = py - t->a[1], rz = pz - t->a[2];
-            double u = (ry * cz - rz * cy) / det, v = (by * rz - bz * ry) / det;
-            if (u < 0.0 || v < 0.0 || u + v > 1.0)
+            double ru = q[u] - t->a[u], rv = q[v] - t->a[v];
+            double s1 = (ru * cv - rv * cu) / det,
+                   s2 = (bu * rv - bv * ru) / det;
+            if (s1 < 0.0 || s2 < 0.0 || s1 + s2 > 1.0)
                 continue;
             double hx =
-                t->a[0] + u * (t->b[0] - t->a[0]) + v * (t->c[0] - t->a[0]);
-            if (hx > p[0] && hx >= xlo && hx < xhi)
+                t->a[a] + s1 * (t->b[a] - t->a[a]) + s2 * (t->c[a] - t->a[a]);
+            if ((hx - q[a]) * best_sg > 0.0 && cell_index(g, a, hx) == x)
                 cross ^= 1;
         }
     }
-    return cross;
+    const int x = ic[a] + best_n * best_sg;
+    if (x < 0 || x >= g->nc[a])
+        return cross; /* beyond the grid: outside */
+    return cross ^ (g->cls[c0 + best_n * best_sg * stride] == CELL_IN);
 }
 
 double mesh_grid_gap(const struct mesh_grid *g, const double p[3])
@@ -394,5 +498,5 @@ double mesh_grid_gap(const struct mesh_grid *g, const double p[3])
      * vertex, nothing within reach) the parity of a ray's crossings. */
     if (face && s_best != 0.0)
         return s_best < 0.0 ? dist : -dist;
-    return inside(g, p) ? dist : -dist;
+    return mesh_grid_inside(g, p) ? dist : -dist;
 }
