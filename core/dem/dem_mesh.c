@@ -473,16 +473,8 @@ struct nearest {
 static int cand_within(const struct mtri *t, const double p[3], double dist,
                        struct nearest *nb)
 {
-    double s = vdot(t->n, p) - t->off, em = 0.0;
-    if (s <= -dist || s >= dist)
-        return 0;
-    for (int k = 0; k < 3; k++) {
-        double e = vdot(t->m[k], p) - t->eo[k];
-        if (e >= dist)
-            return 0;
-        em = e > em ? e : em;
-    }
-    if (s * s + em * em > dist * dist * (1.0 + 1e-9))
+    double s;
+    if (!mtri_bounds_pass(t, p, dist, &s))
         return 0;
     double q[3], dx[3];
     int region = mtri_closest(t, p, q);

@@ -256,12 +256,13 @@ static inline void mtri_smooth_at(const struct mtri *t, const double q[3],
         ns[k] /= l;
 }
 
-/* Is triangle t within dist of p? The plane, then the three edge planes
- * (each a lower bound of the distance), then the two together (s^2 + e^2,
- * Pythagoras: meshgrid.c tri_bound; with a slack far above rounding, so
- * it drops only what the closest point would), then the closest point. */
-static inline int mtri_within(const struct mtri *t, const double p[3],
-                              double dist)
+/* The lower bounds of the distance from p to triangle t: the plane, then
+ * the three edge planes, then the two together (s^2 + e^2, Pythagoras:
+ * meshgrid.c tri_bound; with a slack far above rounding, so it drops only
+ * what the closest point would). 0 when t lies farther than dist; else 1
+ * with *s the signed plane distance. */
+static inline int mtri_bounds_pass(const struct mtri *t, const double p[3],
+                                   double dist, double *s_out)
 {
     double s = vdot(t->n, p) - t->off, em = 0.0;
     if (s <= -dist || s >= dist)
@@ -272,7 +273,17 @@ static inline int mtri_within(const struct mtri *t, const double p[3],
             return 0;
         em = e > em ? e : em;
     }
-    if (s * s + em * em > dist * dist * (1.0 + 1e-9))
+    *s_out = s;
+    return s * s + em * em <= dist * dist * (1.0 + 1e-9);
+}
+
+/* Is triangle t within dist of p? Its bounds (mtri_bounds_pass), then the
+ * closest point. */
+static inline int mtri_within(const struct mtri *t, const double p[3],
+                              double dist)
+{
+    double s;
+    if (!mtri_bounds_pass(t, p, dist, &s))
         return 0;
     double q[3], dx[3];
     mtri_closest(t, p, q);

@@ -186,17 +186,6 @@ def make_set(ms, d, name, case):
         return json.load(fh)
 
 
-def wait(f, dmn, path, timeout):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        st, _, g = dmn.request("GET", path)
-        if st != 200 or g["state"] in ("done", "failed"):
-            return g
-        time.sleep(0.5)
-    f.check(False, "%s did not finish in %d s" % (path, timeout))
-    return None
-
-
 def run(f, millsimd):
     ms, d = sys.argv[2], os.path.abspath(sys.argv[4])
     shutil.rmtree(d, ignore_errors=True)
@@ -233,7 +222,7 @@ def run(f, millsimd):
             f.check(st in (200, 202), "%s: POST /v1/diagnoses: %s %s" %
                     (name, st, g))
             if g.get("state") not in ("done", "failed"):
-                g = wait(f, dmn, "/v1/diagnoses/%d" % g.get("id", 0), 900)
+                g = dmn.wait_state(f, "/v1/diagnoses/%d" % g.get("id", 0), 900)
             if not g or g.get("state") != "done":
                 f.check(False, "%s: service diagnosis done: %s" %
                         (name, g and g.get("error")))

@@ -230,6 +230,18 @@ class Daemon:
             return r.status, hdrs, json.loads(data)
         return r.status, hdrs, data.decode("utf-8", "replace")
 
+    def wait_state(self, f, path, timeout):
+        """GET path until its state is done or failed (or the GET fails),
+        -> the last body; None, and a failed check on f, at the deadline."""
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            st, _, g = self.request("GET", path)
+            if st != 200 or g["state"] in ("done", "failed"):
+                return g
+            time.sleep(0.2)
+        f.check(False, "%s did not finish in %d s" % (path, timeout))
+        return None
+
     def wait_job(self, job_id, states=("done", "failed", "cancelled"),
                  timeout=120):
         deadline = time.time() + timeout

@@ -25,7 +25,6 @@ import math
 import os
 import random
 import sys
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import msd  # noqa: E402
@@ -78,17 +77,6 @@ def passing_at(psd, x):
     return 0.0
 
 
-def wait(f, d, path, timeout):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        st, _, g = d.request("GET", path)
-        if st != 200 or g["state"] in ("done", "failed"):
-            return g
-        time.sleep(0.2)
-    f.check(False, "%s did not finish in %d s" % (path, timeout))
-    return None
-
-
 def run(f, binary):
     d = msd.Daemon(binary, ["--workers", "2"]).start()
     try:
@@ -103,7 +91,7 @@ def run(f, binary):
                              {"experiment": size_set(placeholder),
                               "options": OPTIONS})
         f.check(st == 202, "size diagnosis queued: %s %s" % (st, g))
-        done = wait(f, d, "/v1/diagnoses/%d" % g["id"], 240)
+        done = d.wait_state(f, "/v1/diagnoses/%d" % g["id"], 240)
         f.check(done is not None and done["state"] == "done",
                 "placeholder diagnosis done: %s" %
                 (done and done.get("error")))
@@ -121,7 +109,7 @@ def run(f, binary):
             f.check(st in (200, 201, 202), "grinding of job %d: %s %s" %
                     (base[i], st, gr))
             if gr.get("state") != "done":
-                gr = wait(f, d, "/v1/grinding/%d" % gr["id"], 60)
+                gr = d.wait_state(f, "/v1/grinding/%d" % gr["id"], 60)
             psds[i] = {p["t_s"]: p for p in gr["kinetics"]["psd"]}
         rng = random.Random(22)
 
@@ -168,7 +156,7 @@ def run(f, binary):
                               "new_conditions": 0, "options": OPTIONS})
         f.check(st in (200, 202), "plan of the fitted set: %s %s" % (st, p))
         if p.get("state") not in ("done", "failed"):
-            p = wait(f, d, "/v1/plans/%d" % p.get("id", 0), 120) or {}
+            p = d.wait_state(f, "/v1/plans/%d" % p.get("id", 0), 120) or {}
         f.check(p.get("state") == "done", "plan done: %s" % p.get("error"))
         qs = p.get("next_questions") or []
         cap = [k for k, q in enumerate(qs) if q["kind"] == "identify" and
