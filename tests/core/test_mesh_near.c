@@ -66,6 +66,19 @@ static void start_point(int kind, double a, double hz, double r, double p[3])
     p[2] = uniform() < 0.5 ? z : -z;
 }
 
+/* Free a hand-built dem of this test: the mesh fields the calls fill. */
+static void free_one(struct dem *d)
+{
+    free(d->xj);
+    free(d->mstart);
+    free(d->mlist);
+    free(d->mnear);
+    free(d->mpl);
+    free(d->mnn);
+    free(d->mref);
+    free(d);
+}
+
 static void test_near_lists(void)
 {
     /* the bench's cylinder, 52 x 52 mm, as a 4096-segment mesh */
@@ -209,14 +222,7 @@ static void test_near_lists(void)
     CHECK(refreshes > N && refreshes < calls); /* kept, and renewed */
     CHECK(4 * near_sum < 3 * cand_sum);
 
-    free(d->xj);
-    free(d->mstart);
-    free(d->mlist);
-    free(d->mnear);
-    free(d->mpl);
-    free(d->mnn);
-    free(d->mref);
-    free(d);
+    free_one(d);
     mesh_grid_free(g);
     ms_mesh_free(&m);
 }
@@ -241,18 +247,6 @@ static struct dem *one_medium(struct mesh_grid *g, double r)
     d->xj = calloc(3, sizeof *d->xj);
     d->mstart = calloc(2, sizeof *d->mstart);
     return d;
-}
-
-static void free_one(struct dem *d)
-{
-    free(d->xj);
-    free(d->mstart);
-    free(d->mlist);
-    free(d->mnear);
-    free(d->mpl);
-    free(d->mnn);
-    free(d->mref);
-    free(d);
 }
 
 /* Signed distance to the wall of the box [lo, hi] (> 0 inside). */
