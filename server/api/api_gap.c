@@ -23,19 +23,20 @@
  *
  * Life of a diagnosis. Its row is 'pending' until it is settled once:
  * done with the report, failed with the reason, or cancelled. It is never
- * settled on a request thread's GET: gap_settle.c settles it inside the
- * write transaction of the change that decides it — the transaction of
- * the worker that finishes its last job (the job-final hook this module
- * registers at start), of a job failing or being cancelled, or of its own
- * insert when every run is final already (a POST for a set whose runs were
- * all run before: the one report computed on a request thread, one
- * gap_diagnose). So a reader sees all its jobs done only together with the
- * report, and a GET or list only reads. While pending, the API state
+ * settled on a request thread (gap_settle.h): a job failing or being
+ * cancelled fails it inside that change's write transaction; once every
+ * distinct job is done (in the transaction of the worker that finishes
+ * the last one, through the job-final hook this module registers at
+ * start, or in its own insert when every run was final already), the
+ * report worker computes the report outside any transaction and stores it
+ * in one short one. So a POST answers at once even when the report takes
+ * minutes, and a GET or list only reads. While pending, the API state
  * (queued | running) and the progress (fraction of its distinct jobs that
- * are done) are read from its jobs, in the same read snapshot as the row.
- * At start, the start hook settles the pending diagnoses whose jobs became
- * final while no hook ran (crash recovery, rows of older daemons), before
- * HTTP serves.
+ * are done) are read from its jobs, in the same read snapshot as the row:
+ * running with progress 1 is a report being computed. At start, the start
+ * hook settles the pending diagnoses whose jobs became final while no hook
+ * ran (crash recovery, rows of older daemons) and starts the report
+ * worker, which computes every pending report again, before HTTP serves.
  *
  * The plan itself is not stored, only its job links: at settling each
  * re-made run's canonical spec hash is checked against its job.
@@ -516,8 +517,8 @@ static void api_diagnoses_list(struct http_req *req)
 /* ------------------------------------------------------------- start */
 
 /* Start hook (before workers and HTTP): register the job-final hook that
- * settles diagnoses, then settle those whose jobs became final while no
- * hook ran. */
+ * settles diagnoses, settle those whose jobs became final while no hook
+ * ran, and start the report worker (gap_settle.h). */
 static int gap_start(struct app *app, char *err, size_t errlen)
 {
     size_t checked = 0;
@@ -527,7 +528,7 @@ static int gap_start(struct app *app, char *err, size_t errlen)
         snprintf(err, errlen, "no room for the job-final hook");
         return -1;
     }
-    if ((e = gap_settle_pending(app->store, &checked)) != STORE_OK) {
+    if ((e = gap_settle_start(app->store, &checked)) != STORE_OK) {
         snprintf(err, errlen, "cannot settle the pending diagnoses: %s",
                  store_strerror(e));
         return -1;
@@ -555,4 +556,5 @@ const struct route_module api_gap = {
     .routes = routes,
     .count = sizeof routes / sizeof routes[0],
     .start = gap_start,
+    .stop = gap_settle_stop,
 };

@@ -139,8 +139,10 @@ static json_t *plan_json(const struct store_gap_diag *d,
     return o;
 }
 
-/* Reply with plan id. post: 200 done, 202 pending (with Location), and a
- * 422 problem for a plan that failed as it was made; else 200. */
+/* Reply with plan id. post: 200 done, 202 pending (with Location; a plan
+ * over existing runs is pending while the report worker computes it,
+ * gap_settle.h), and a 422 problem for a plan that failed as it was made
+ * (a job it links failed); else 200. */
 static void plan_reply(struct http_req *req, struct store_conn *c, int64_t id,
                        int post)
 {

@@ -1,21 +1,17 @@
 /*
  * gap_settle.c — see gap_settle.h.
  *
- * How long the write lock is held: a settle that computes a report runs
- * gap_plan_make, checks the spec hashes, reads the results, runs
- * gap_diagnose and encodes the report inside the transaction of the
- * diagnosis's last job (or of its insert). For a 12-condition Emax set
- * (4 speeds x 3 media sizes) that took 33 ms with 36 runs (two baseline
- * seeds and one friction re-run per condition, as tests/server/
- * test_gap.py plans them) and 79 ms with the default grids' 108 runs, on
- * a shared 2-core machine at load 6 (the "diagnosis ... computed in" log
- * line gives it for every report). A settle that computes nothing is a
- * few indexed reads. Other writers wait that long at most (their busy
- * timeout is seconds: --busy-timeout); readers never wait (WAL).
+ * How long the write lock is held: step 1 is a few indexed reads and at
+ * most one UPDATE; the report worker's two transactions (the pending list,
+ * the report's UPDATE) are as short. A report itself takes 33-79 ms for a
+ * 12-condition power set and 1-2.5 min for a size set whose fit varies
+ * the kinetics (docs/gap.md "What a diagnosis costs"); it holds no lock
+ * and no connection while it is computed.
  */
 #include "gap_settle.h"
 
 #include <jansson.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -156,65 +152,69 @@ static int gap_settle_warnings(json_t *report, const struct gap_settle_in *in,
 }
 
 /*
- * The report of a diagnosis whose jobs are all done: *out_report (its
- * JSON text) or, when it cannot be made, *out_error (why); both malloc'd.
- * STORE_OK in both cases; another error only when the store failed.
+ * The inputs of the report of diagnosis d, whose jobs are all done, read
+ * from c: STORE_OK with in->msg "" when they are complete, with in->msg
+ * saying why no report can be made otherwise; else a store error.
  */
-static enum store_err gap_settle_report(struct store_conn *c,
+static enum store_err gap_settle_inputs(struct store_conn *c,
                                         const struct store_gap_diag *d,
                                         const struct store_gap_runs *runs,
-                                        char **out_report, char **out_error)
+                                        struct gap_settle_in *in)
 {
-    struct gap_settle_in in = {0};
+    enum store_err err = gap_settle_plan(c, d, runs, in);
+
+    if (err != STORE_OK || in->msg[0] != '\0')
+        return err;
+    if ((in->res = calloc(in->plan.n_runs, sizeof *in->res)) == NULL)
+        return STORE_ENOMEM;
+    err = store_gap_diag_results(c, d->id, gap_settle_result, in);
+    if (err == STORE_ECONFLICT) /* in->msg says which */
+        return STORE_OK;
+    if (err == STORE_OK && in->nres != in->plan.n_runs)
+        snprintf(in->msg, sizeof in->msg, "%zu of %zu results found", in->nres,
+                 in->plan.n_runs);
+    return err;
+}
+
+/*
+ * The report from complete inputs, touching no store: *out_report (its
+ * JSON text) or, when it cannot be made, *out_error (why); both malloc'd.
+ * *out_cause gets the cause's name for the log. 0, or -1 when out of
+ * memory.
+ */
+static int gap_settle_compute(struct gap_settle_in *in,
+                              const struct store_gap_runs *runs,
+                              char **out_report, char **out_error,
+                              const char **out_cause)
+{
     struct gap_report rep = {0};
     char omsg[256];
-    double t0 = ms_mono_s();
-    enum store_err err = gap_settle_plan(c, d, runs, &in);
 
-    if (err != STORE_OK || in.msg[0] != '\0')
-        goto out;
-    if ((in.res = calloc(in.plan.n_runs, sizeof *in.res)) == NULL) {
-        err = STORE_ENOMEM;
-        goto out;
-    }
-    err = store_gap_diag_results(c, d->id, gap_settle_result, &in);
-    if (err == STORE_ECONFLICT) { /* in.msg says which */
-        err = STORE_OK;
-        goto out;
-    }
-    if (err != STORE_OK)
-        goto out;
-    if (in.nres != in.plan.n_runs)
-        snprintf(in.msg, sizeof in.msg, "%zu of %zu results found", in.nres,
-                 in.plan.n_runs);
-    else if (gap_diagnose(&in.set, &in.opts, &in.plan, in.res, &rep, omsg,
-                          sizeof omsg) != MS_OK)
-        snprintf(in.msg, sizeof in.msg, "diagnosis: %s", omsg);
-    else {
-        json_t *j = gap_json_report_to(&rep);
-        if (j != NULL && gap_settle_warnings(j, &in, runs) != 0) {
+    *out_cause = "none";
+    if (in->msg[0] == '\0') {
+        if (gap_diagnose(&in->set, &in->opts, &in->plan, in->res, &rep, omsg,
+                         sizeof omsg) != MS_OK)
+            snprintf(in->msg, sizeof in->msg, "diagnosis: %s", omsg);
+        else {
+            json_t *j = gap_json_report_to(&rep);
+            if (j != NULL && gap_settle_warnings(j, in, runs) != 0) {
+                json_decref(j);
+                j = NULL;
+            }
+            *out_report = j ? jsonout_dump(j, NULL) : NULL;
             json_decref(j);
-            j = NULL;
+            if (rep.cause >= 0)
+                *out_cause = gap_effect_name((enum gap_effect)rep.cause);
+            if (*out_report == NULL) {
+                gap_report_cleanup(&rep);
+                return -1;
+            }
         }
-        *out_report = j ? jsonout_dump(j, NULL) : NULL;
-        json_decref(j);
-        if (*out_report == NULL)
-            err = STORE_ENOMEM;
-        else
-            log_msg(LOG_INFO, "diagnosis",
-                    "diagnosis %lld: %zu runs, cause %s, computed in %.1f ms",
-                    (long long)d->id, in.plan.n_runs,
-                    rep.cause >= 0 ? gap_effect_name((enum gap_effect)rep.cause)
-                                   : "none",
-                    1e3 * (ms_mono_s() - t0));
     }
-out:
-    if (err == STORE_OK && *out_report == NULL &&
-        (*out_error = strdup(in.msg)) == NULL)
-        err = STORE_ENOMEM;
     gap_report_cleanup(&rep);
-    gap_settle_in_cleanup(&in);
-    return err;
+    if (*out_report == NULL && (*out_error = strdup(in->msg)) == NULL)
+        return -1;
+    return 0;
 }
 
 /* The first failed or cancelled distinct job, and whether every distinct
@@ -233,12 +233,217 @@ gap_settle_scan(const struct store_gap_runs *runs, int *all_done)
     return NULL;
 }
 
+/* ----------------------------------------------------- report worker */
+
+/*
+ * The report worker: one thread that computes the reports of diagnoses
+ * whose jobs are all done. wake says a pass is due (set under mu by
+ * whoever finds such a diagnosis, and at start); busy says a pass is under
+ * way, in_store that the thread is using the store; gap_settle_stop waits
+ * until the thread has exited or is computing (busy, not in_store), and
+ * after stop it never uses the store again. A report's computation itself
+ * touches no store, so a stop does not wait for it: the thread is detached, the
+ * diagnosis stays pending and the next start computes it again.
+ */
+static struct {
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    pthread_t thread;
+    int started, stop, wake, busy, in_store, exited;
+    struct store *st;
+} g_rep = {.mu = PTHREAD_MUTEX_INITIALIZER, .cv = PTHREAD_COND_INITIALIZER};
+
+static void gap_settle_wake(void)
+{
+    pthread_mutex_lock(&g_rep.mu);
+    g_rep.wake = 1;
+    pthread_cond_broadcast(&g_rep.cv);
+    pthread_mutex_unlock(&g_rep.mu);
+}
+
+/* Before the worker uses the store: 1, or 0 once stopping. */
+static int gap_settle_enter(void)
+{
+    int ok;
+
+    pthread_mutex_lock(&g_rep.mu);
+    ok = !g_rep.stop;
+    g_rep.in_store = ok;
+    pthread_mutex_unlock(&g_rep.mu);
+    return ok;
+}
+
+static void gap_settle_leave(void)
+{
+    pthread_mutex_lock(&g_rep.mu);
+    g_rep.in_store = 0;
+    pthread_cond_broadcast(&g_rep.cv);
+    pthread_mutex_unlock(&g_rep.mu);
+}
+
+/* The outcome of one report, stored by gap_settle_store. */
+struct gap_settle_out {
+    int64_t id;
+    const char *report, *error;
+};
+
+/* store_tx_fn: store a report (or why there is none) unless the
+ * diagnosis stopped being pending meanwhile (a DELETE cancelled it). */
+static enum store_err gap_settle_store(void *ctx, struct store_conn *c)
+{
+    const struct gap_settle_out *o = ctx;
+
+    return store_gap_diag_settle_tx(
+        c, o->id, o->report ? STORE_GAP_DONE : STORE_GAP_FAILED, o->report,
+        o->error);
+}
+
+/*
+ * Compute and store the report of pending diagnosis id if its jobs are
+ * all done: read its inputs, compute outside any transaction and without
+ * a connection, then store the outcome in one short transaction. 0, or -1
+ * once stopping (nothing stored, the diagnosis stays pending).
+ */
+static int gap_settle_one_report(int64_t id)
+{
+    struct store_gap_diag d = {0};
+    struct store_gap_runs runs = {0};
+    struct gap_settle_in in = {0};
+    struct gap_settle_out o = {.id = id};
+    struct store_conn *c;
+    char *report = NULL, *error = NULL;
+    const char *cause = "none";
+    int all_done = 0, ret = 0, computed = 0;
+    double t0;
+    enum store_err err;
+
+    if (!gap_settle_enter())
+        return -1;
+    c = store_acquire(g_rep.st);
+    err = store_gap_diag_get(c, id, &d, &runs);
+    if (err == STORE_OK && d.state == STORE_GAP_PENDING &&
+        gap_settle_scan(&runs, &all_done) == NULL && all_done) {
+        err = gap_settle_inputs(c, &d, &runs, &in);
+        computed = err == STORE_OK;
+    }
+    store_release(g_rep.st, c);
+    gap_settle_leave();
+    if (err != STORE_OK && err != STORE_ENOTFOUND)
+        log_msg(LOG_WARN, "diagnosis",
+                "diagnosis %lld: cannot read its inputs: %s (retried at the "
+                "next start)",
+                (long long)id, store_strerror(err));
+    if (!computed)
+        goto out;
+    log_msg(LOG_INFO, "diagnosis", "diagnosis %lld: computing its report",
+            (long long)id);
+    t0 = ms_mono_s();
+    if (gap_settle_compute(&in, &runs, &report, &error, &cause) != 0) {
+        log_msg(LOG_WARN, "diagnosis",
+                "diagnosis %lld: out of memory computing its report (retried "
+                "at the next start)",
+                (long long)id);
+        goto out;
+    }
+    if (!gap_settle_enter()) {
+        ret = -1;
+        goto out;
+    }
+    o.report = report;
+    o.error = error;
+    c = store_acquire(g_rep.st);
+    err = store_transact(c, gap_settle_store, &o);
+    store_release(g_rep.st, c);
+    if (err != STORE_OK)
+        log_msg(LOG_WARN, "diagnosis",
+                "diagnosis %lld: cannot store its report: %s (computed again "
+                "at the next start)",
+                (long long)id, store_strerror(err));
+    else
+        log_msg(LOG_INFO, "diagnosis",
+                "diagnosis %lld: %zu runs, cause %s, computed in %.1f ms%s%s",
+                (long long)id, in.plan.n_runs, cause, 1e3 * (ms_mono_s() - t0),
+                error ? "; failed: " : "", error ? error : "");
+    gap_settle_leave();
+out:
+    free(report);
+    free(error);
+    gap_settle_in_cleanup(&in);
+    store_gap_runs_cleanup(&runs);
+    store_gap_diag_cleanup(&d);
+    return ret;
+}
+
+/* store_tx_fn: the pending diagnoses into *(struct gap_settle_ids *). */
+struct gap_settle_ids {
+    int64_t *v;
+    size_t n;
+};
+static enum store_err gap_settle_list(void *ctx, struct store_conn *c)
+{
+    struct gap_settle_ids *ids = ctx;
+
+    return store_gap_diag_pending(c, &ids->v, &ids->n);
+}
+
+/*
+ * One pass over the pending diagnoses. The list is read in a write
+ * transaction: it starts only after the transaction that woke the worker
+ * (a job-final hook, a diagnosis's insert) has committed, so it sees that
+ * transaction's diagnosis.
+ */
+static void gap_settle_pass(void)
+{
+    struct gap_settle_ids ids = {0};
+    struct store_conn *c;
+    enum store_err err;
+
+    if (!gap_settle_enter())
+        return;
+    c = store_acquire(g_rep.st);
+    err = store_transact(c, gap_settle_list, &ids);
+    store_release(g_rep.st, c);
+    gap_settle_leave();
+    if (err != STORE_OK)
+        log_msg(LOG_WARN, "diagnosis",
+                "cannot list the pending diagnoses: %s (retried at the next "
+                "finished job)",
+                store_strerror(err));
+    for (size_t i = 0; err == STORE_OK && i < ids.n; i++)
+        if (gap_settle_one_report(ids.v[i]) != 0)
+            break;
+    free(ids.v);
+}
+
+static void *gap_settle_main(void *arg)
+{
+    (void)arg;
+    pthread_mutex_lock(&g_rep.mu);
+    while (!g_rep.stop) {
+        if (!g_rep.wake) {
+            pthread_cond_wait(&g_rep.cv, &g_rep.mu);
+            continue;
+        }
+        g_rep.wake = 0;
+        g_rep.busy = 1;
+        pthread_mutex_unlock(&g_rep.mu);
+        gap_settle_pass();
+        pthread_mutex_lock(&g_rep.mu);
+        g_rep.busy = 0;
+    }
+    g_rep.exited = 1;
+    pthread_cond_broadcast(&g_rep.cv);
+    pthread_mutex_unlock(&g_rep.mu);
+    return NULL;
+}
+
+/* ------------------------------------------------------------ settle */
+
 enum store_err gap_settle_tx(void *ctx, struct store_conn *c, int64_t diag_id)
 {
     struct store_gap_diag d = {0};
     struct store_gap_runs runs = {0};
     const struct store_gap_run *bad;
-    char *report = NULL, *error = NULL;
     int all_done = 0;
     enum store_err err = store_gap_diag_get(c, diag_id, &d, &runs);
 
@@ -253,16 +458,9 @@ enum store_err gap_settle_tx(void *ctx, struct store_conn *c, int64_t diag_id)
                  store_state_name(bad->state), bad->error ? ": " : "",
                  bad->error ? bad->error : "");
         err = store_gap_diag_settle_tx(c, d.id, STORE_GAP_FAILED, NULL, why);
-    } else if (all_done) {
-        err = gap_settle_report(c, &d, &runs, &report, &error);
-        if (err == STORE_OK)
-            err = store_gap_diag_settle_tx(
-                c, d.id, report ? STORE_GAP_DONE : STORE_GAP_FAILED, report,
-                error);
-    }
+    } else if (all_done)
+        gap_settle_wake(); /* its pass begins after this commit */
 out:
-    free(report);
-    free(error);
     store_gap_runs_cleanup(&runs);
     store_gap_diag_cleanup(&d);
     return err;
@@ -288,7 +486,7 @@ static enum store_err gap_settle_one(void *ctx, struct store_conn *c)
     return gap_settle_tx(NULL, c, *(const int64_t *)ctx);
 }
 
-enum store_err gap_settle_pending(struct store *st, size_t *out_checked)
+enum store_err gap_settle_start(struct store *st, size_t *out_checked)
 {
     struct store_conn *c = store_acquire(st);
     int64_t *ids = NULL;
@@ -299,7 +497,42 @@ enum store_err gap_settle_pending(struct store *st, size_t *out_checked)
         err = store_transact(c, gap_settle_one, &ids[i]);
     store_release(st, c);
     free(ids);
-    if (err == STORE_OK)
-        *out_checked = n;
+    if (err != STORE_OK)
+        return err;
+    *out_checked = n;
+    pthread_mutex_lock(&g_rep.mu);
+    g_rep.st = st;
+    g_rep.stop = g_rep.exited = g_rep.busy = g_rep.in_store = 0;
+    g_rep.wake = 1; /* the pending diagnoses whose jobs are all done */
+    if (pthread_create(&g_rep.thread, NULL, gap_settle_main, NULL) != 0)
+        err = STORE_ENOMEM;
+    else
+        g_rep.started = 1;
+    pthread_mutex_unlock(&g_rep.mu);
     return err;
+}
+
+void gap_settle_stop(void)
+{
+    pthread_mutex_lock(&g_rep.mu);
+    if (!g_rep.started) {
+        pthread_mutex_unlock(&g_rep.mu);
+        return;
+    }
+    g_rep.stop = 1;
+    pthread_cond_broadcast(&g_rep.cv);
+    while (!g_rep.exited && (g_rep.in_store || !g_rep.busy))
+        pthread_cond_wait(&g_rep.cv, &g_rep.mu);
+    g_rep.started = 0;
+    if (g_rep.exited) {
+        pthread_mutex_unlock(&g_rep.mu);
+        pthread_join(g_rep.thread, NULL);
+        return;
+    }
+    /* computing a report: it will find stop set and touch no store */
+    pthread_detach(g_rep.thread);
+    pthread_mutex_unlock(&g_rep.mu);
+    log_msg(LOG_INFO, "diagnosis",
+            "stopped while a report was being computed: its diagnosis stays "
+            "pending and is computed again at the next start");
 }

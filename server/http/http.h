@@ -6,11 +6,8 @@
  * one of those threads and must never block for long: it validates,
  * reads and writes the store in short transactions (store*.c) and ends
  * with exactly one http_reply_*() call. It runs no simulation (the
- * workers do) and computes no diagnosis report (the worker that finishes
- * a diagnosis's last job does, in that job's transaction), with one
- * bounded exception: POST /v1/diagnoses for a set whose every run is done
- * already settles the new diagnosis in its insert transaction (one
- * gap_diagnose: tens of milliseconds for 12 conditions, see gap_settle.c).
+ * workers do) and computes no diagnosis report (the report worker does,
+ * outside any transaction: server/api/gap_settle.h).
  * Everything reached through a struct http_req is valid until the handler
  * returns.
  */

@@ -212,13 +212,12 @@ def run(f, millsimd):
                                                    summary(cli)))
             check_report(f, "command", name, cli, expect)
             t0 = time.time()
-            # When every job of the set exists, the daemon computes the
-            # report while answering the POST (gap_settle.c), and a size
-            # fit can take minutes (docs/gap.md#limits): wait that long.
+            # The POST answers at once; the report worker computes the
+            # report after it, and a size fit can take minutes
+            # (docs/gap.md#in-the-service): the wait below allows that.
             st, _, g = dmn.request("POST", "/v1/diagnoses",
                                    {"experiment": sets[name],
-                                    "options": service_options(floors)},
-                                   timeout=900)
+                                    "options": service_options(floors)})
             f.check(st in (200, 202), "%s: POST /v1/diagnoses: %s %s" %
                     (name, st, g))
             if g.get("state") not in ("done", "failed"):

@@ -26,7 +26,7 @@ if(MS_PYTHON3)
   foreach(t api bad_requests crash concurrency models gap busy diagnoses
             dashboard_api lock cost diskfull_writes edges threads cancel plans
             migrate harden backup quotas mesh_jobs outputs mesh_upload
-            mesh_transfer gap_size sim_threads)
+            mesh_transfer gap_size gap_report sim_threads)
     add_test(NAME server_${t}
              COMMAND ${MS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_${t}.py
                      $<TARGET_FILE:millsimd>)
@@ -146,6 +146,9 @@ if(MS_PYTHON3)
   set_tests_properties(server_gap PROPERTIES TIMEOUT 300)
   # Size distributions (issue 22): 4 short runs, then POST /v1/grinding.
   set_tests_properties(server_gap_size PROPERTIES TIMEOUT 300)
+  # A report computed outside every transaction (issue 22's defect): nine
+  # short runs, their kinetics, a 15 s report, two restarts.
+  set_tests_properties(server_gap_report PROPERTIES TIMEOUT 400)
   # POST /v1/plans (issue 14): test_gap.py's set and lab, 18 short runs.
   set_tests_properties(server_plans PROPERTIES TIMEOUT 300)
   # The DEM is ~3x slower under sanitizers; the tests pick smaller work.

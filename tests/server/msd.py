@@ -242,6 +242,20 @@ class Daemon:
         f.check(False, "%s did not finish in %d s" % (path, timeout))
         return None
 
+    def post_settled(self, f, path, body, timeout=120):
+        """POST body to path (a diagnosis or a plan) and, when the answer
+        is not final yet, GET its Location until it is: the report of a
+        diagnosis is computed after the POST answers, even when every run
+        exists already (server/api/gap_settle.h). -> (POST status, POST
+        headers, the final body, or the POST's answer when it has no
+        Location)."""
+        st, h, b = self.request("POST", path, body)
+        loc = h.get("location")
+        if st in (200, 202) and loc and b.get("state") not in (
+                "done", "failed", "cancelled"):
+            b = self.wait_state(f, loc, timeout) or b
+        return st, h, b
+
     def wait_job(self, job_id, states=("done", "failed", "cancelled"),
                  timeout=120):
         deadline = time.time() + timeout

@@ -2,15 +2,17 @@
 
 usage: test_diagnoses.py MILLSIMD
 
-1. Settled with its last job: a small diagnosis of short DEM runs is
+1. Settled after its last job: a small diagnosis of short DEM runs is
    watched through GET /v1/diagnoses only (never GET /v1/diagnoses/{id},
    which used to be what computed the report): no page may list it queued
-   or running once all its jobs are done, and it must end done with its
-   cause. DELETE of the done diagnosis is 409.
+   once all its jobs are done, and one that lists it running with every
+   job done (the report being computed, server/api/gap_settle.h) says
+   progress 1; it must end done with its cause. DELETE of the done
+   diagnosis is 409.
 2. Settled at start: the stored diagnosis is put back to pending without
-   its report (as a daemon killed between its last job and the report
-   would have left it); after a restart, before any other request, it is
-   done with the same report.
+   its report (as a daemon killed while the report was being computed
+   would have left it); after a restart, with no other request but GETs,
+   it is done with the same report.
 3. DELETE /v1/diagnoses/{id} with one worker held by a long job of the
    diagnosis (so its other jobs stay queued): of its six jobs one is also
    a sweep's point, one was POSTed to /v1/jobs by a client (the identical
@@ -72,14 +74,16 @@ def settle_by_list(f, binary):
             if not states or states[-1] != item["state"]:
                 states.append(item["state"])
             if (item["jobs"]["done"] == item["jobs"]["total"] and
-                    item["state"] in ("queued", "running")):
+                    (item["state"] == "queued" or
+                     (item["state"] == "running" and item["progress"] != 1))):
                 bad.append(item)
             if item["state"] not in ("queued", "running"):
                 break
             time.sleep(0.02)
         print("list states: %s" % " -> ".join(states))
-        f.check(not bad, "never listed queued/running with every job done "
-                "(%d such pages: %s)" % (len(bad), bad[:1]))
+        f.check(not bad, "never listed queued, nor running below progress "
+                "1, with every job done (%d such pages: %s)" %
+                (len(bad), bad[:1]))
         f.check(item is not None and item["state"] == "done" and
                 item["progress"] == 1 and item["cause"] is not None,
                 "ends done with a cause: %s" % item)
@@ -104,11 +108,10 @@ def settle_at_start(f, d, diag_id, done):
     con.close()
     d.start()
     try:
-        st, _, g = d.request("GET", "/v1/diagnoses/%d" % diag_id)
-        f.check(st == 200 and g["state"] == "done" and
-                g["report"] == done["report"],
+        g = d.wait_state(f, "/v1/diagnoses/%d" % diag_id, 60) or {}
+        f.check(g.get("state") == "done" and g["report"] == done["report"],
                 "a pending diagnosis whose jobs are done is settled at start "
-                "with the same report (%s %s)" % (st, g.get("state")))
+                "with the same report (%s)" % g.get("state"))
     finally:
         f.check(d.stop() == 0, "daemon exits 0 after the restart")
 

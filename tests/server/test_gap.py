@@ -10,8 +10,9 @@ usage: test_gap.py MILLSIMD
 3. A virtual lab over the daemon: the "lab" is the DEM runs of step 2
    (read back from their jobs) plus a hidden drive loss P = c1 n + c3 n^3
    plus 2 % noise, so the DEM's own scatter cancels and short windows
-   suffice. Its diagnosis reuses every job of step 2 (identical specs), is
-   done at once, and must name drive_losses, place it outside the chamber
+   suffice. Its diagnosis reuses every job of step 2 (identical specs),
+   queues none, is done once the report worker has computed it (the POST
+   answers first: running at progress 1), and must name drive_losses, place it outside the chamber
    and shrink the held-out gap.
 
 MS_SANITIZED=1 (the ASan+UBSan build, DEM ~3x slower) drops the friction
@@ -342,12 +343,12 @@ def single_cause_options(f, d, lab, g2):
     of the same set (other options), every job reused, one cause and no
     next experiments; the stored options echo them."""
     opts = dict(OPTIONS, max_causes=1, next={"budget": 0})
-    st, _, g = d.request("POST", "/v1/diagnoses",
-                         {"experiment": lab, "options": opts})
+    st, _, g = d.post_settled(f, "/v1/diagnoses",
+                              {"experiment": lab, "options": opts}, 60)
     f.check(st == 202 and g["id"] != g2["id"] and g["state"] == "done" and
             sorted(g["job_ids"]) == sorted(g2["job_ids"]),
-            "other options: a new diagnosis, done at once on the same jobs "
-            "(%s %s)" % (st, g.get("state")))
+            "other options: a new diagnosis, done on the same jobs without "
+            "a new one (%s %s)" % (st, g.get("state")))
     f.check(g["options"].get("max_causes") == 1 and
             g["options"].get("next") == {"budget": 0,
                                          "new_conditions": 2},
@@ -426,7 +427,8 @@ def run(f, binary):
         st, _, e4 = d.request("GET", "/v1/experiments/%d" % e["id"])
         f.check(e4["diagnoses"] == [g["id"]], "experiment lists its diagnosis")
 
-        # Step 3: the lab set reuses every job; the report is there at once.
+        # Step 3: the lab set reuses every job and queues none; the report
+        # worker computes it after the POST has answered.
         lab = lab_set(d, done["runs"])
         st, h, g2 = d.request("POST", "/v1/diagnoses",
                               {"experiment": lab, "options": OPTIONS})
@@ -434,8 +436,12 @@ def run(f, binary):
                 "inline set stored as a new experiment: %s" % st)
         f.check(sorted(g2["job_ids"]) == sorted(done["job_ids"]),
                 "identical specs reuse the stored jobs")
-        f.check(g2["state"] == "done" and g2["progress"] == 1,
-                "all jobs done already -> report at once (%s)" % g2["state"])
+        f.check(g2["state"] in ("running", "done") and g2["progress"] == 1,
+                "all jobs done already -> running at progress 1, or done "
+                "(%s %s)" % (g2["state"], g2["progress"]))
+        if g2["state"] != "done":
+            g2 = d.wait_state(f, h["location"], 60) or g2
+        f.check(g2["state"] == "done", "lab diagnosis done: %s" % g2["state"])
         r = g2["report"]
         check_report(f, "lab", r)
         if not isinstance(r, dict):

@@ -122,9 +122,9 @@ def run(f, binary):
                 s.append(sg)
             return q, s
 
-        st, _, g2 = d.request("POST", "/v1/diagnoses",
-                              {"experiment": size_set(lab),
-                               "options": OPTIONS})
+        st, _, g2 = d.post_settled(f, "/v1/diagnoses",
+                                   {"experiment": size_set(lab),
+                                    "options": OPTIONS}, 240)
         f.check(g2.get("state") == "done" and
                 sorted(g2["job_ids"]) == sorted(done["job_ids"]),
                 "the lab set reuses every job: %s" % g2.get("state"))

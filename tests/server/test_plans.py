@@ -13,7 +13,7 @@ usage: test_plans.py MILLSIMD
    that diagnosis's report has the same list.
 3. A virtual lab over the daemon (test_gap.py's: the DEM's own power plus
    a hidden drive loss and noise, power only): every run exists, so plans
-   answer 200 at once; budgets 2 and 4 give lists whose first two items
+   queue no job and are done without one (202, then done); budgets 2 and 4 give lists whose first two items
    agree (the search is greedy), new_conditions 0 keeps every item at
    planned conditions, and the heat effects power cannot show are what the
    list asks about.
@@ -171,19 +171,20 @@ def pending_plan(f, d):
 
 
 def lab_plans(f, d, diag):
-    """Step 3: every run exists; plans answer at once."""
+    """Step 3: every run exists; plans queue nothing and get done."""
     lab = tg.lab_set(d, diag["runs"])
     lists = {}
     for budget in (2, 4):
         t0 = time.time()
-        st, h, p = d.request("POST", "/v1/plans",
-                             {"experiment": lab, "budget": budget,
-                              "new_conditions": 0, "options": tg.OPTIONS})
-        f.check(st == 200 and p["state"] == "done" and
+        st, h, p = d.post_settled(f, "/v1/plans",
+                                  {"experiment": lab, "budget": budget,
+                                   "new_conditions": 0, "options": tg.OPTIONS},
+                                  60)
+        f.check(st == 202 and p.get("state") == "done" and
                 h.get("location") == "/v1/plans/%d" % p["id"],
-                "lab, budget %d: every run done -> 200 at once (%s, %.2f s)" %
-                (budget, st, time.time() - t0))
-        if st != 200:
+                "lab, budget %d: every run done -> 202, then done (%s, %.2f s)"
+                % (budget, st, time.time() - t0))
+        if p.get("state") != "done":
             return
         f.check(sorted(p["job_ids"]) == sorted(diag["job_ids"]),
                 "lab, budget %d: the stored jobs reused" % budget)

@@ -1,0 +1,178 @@
+"""A diagnosis report is computed outside every transaction (server/api/
+gap_settle.h), against a live daemon, and survives a kill while it is.
+
+usage: test_gap_report.py MILLSIMD
+
+The daemon runs with --busy-timeout 1000: a writer waits at most 1 s for
+the database's write lock.
+
+1. test_gap_size.py's Emax size set on nine conditions, its passing a
+   placeholder, is diagnosed with short DEM windows; POST /v1/grinding of
+   each baseline job gives the "lab" (sizes read 1.25 x too large, 2 %
+   noise). The lab set with its material not given (fitted as nuisance
+   parameters) and compound causes: a report that takes seconds (15 s on
+   this 2-core machine), over every job already done.
+2. Its POST answers 202 with state running at progress 1: the report was
+   not computed in the request.
+3. While the report is computed: POST /v1/jobs of a new job and POST
+   /v1/experiments are answered 202 and 201, so neither waited more than
+   the 1 s busy timeout for the lock; the diagnosis must still be running
+   after both (else the set was too cheap to test anything, and the test
+   fails saying so).
+4. kill -9 while it is still running, restart on the same file: the
+   diagnosis is done, with the lab set's 27 psd measurements and the
+   material fitted.
+5. The same lab set with other options (max_causes 2): once the log says
+   its report is being computed, DELETE cancels it (200); the worker's report, when it comes,
+   does not overwrite the cancel (the log says the report was computed, the
+   GET still says cancelled); a SIGTERM then exits 0, and after a restart
+   the first diagnosis is still done and the second still cancelled.
+"""
+import os
+import random
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import msd  # noqa: E402
+import test_gap_size as tgs  # noqa: E402
+
+CONDITIONS = [(n, phi) for n in (800, 1000, 1200) for phi in (0.1, 0.2, 0.3)]
+ARGS = ["--workers", "2", "--busy-timeout", "1000", "--log-level", "info"]
+
+
+def lab_set(f, d):
+    """Steps 1: the placeholder diagnosis, its kinetics, the lab set."""
+    st, h, g = d.request("POST", "/v1/diagnoses",
+                         {"experiment": tgs.size_set(tgs.placeholder),
+                          "options": tgs.OPTIONS})
+    f.check(st == 202, "placeholder diagnosis queued: %s %s" % (st, g))
+    done = d.wait_state(f, h.get("location", "/v1/diagnoses/0"), 240)
+    if done is None or done["state"] != "done":
+        f.check(False, "placeholder diagnosis done: %s" %
+                (done and done.get("error")))
+        return None
+    base = {r["condition"]: r["job_id"] for r in done["runs"]
+            if r["kind"] == "base"}
+    psds = {}
+    for i in range(len(CONDITIONS)):
+        st, _, gr = d.request("POST", "/v1/grinding",
+                              {"job": base[i], "powder": tgs.POWDER,
+                               "times_s": tgs.TIMES})
+        if gr.get("state") != "done":
+            gr = d.wait_state(f, "/v1/grinding/%d" % gr.get("id", 0), 60)
+        if not gr or gr.get("state") != "done":
+            f.check(False, "grinding of job %d: %s" % (base[i], gr))
+            return None
+        psds[i] = {p["t_s"]: p for p in gr["kinetics"]["psd"]}
+    rng = random.Random(24)
+
+    def lab(i, t):
+        q, s = [], []
+        for x in tgs.SIZES:
+            v = tgs.passing_at(psds[i][t], x / tgs.FACTOR)
+            sg = max(0.02 * v, 0.002)
+            q.append(min(1.0, max(0.0, v + sg * rng.gauss(0, 1))))
+            s.append(sg)
+        return q, s
+
+    s = tgs.size_set(lab)
+    s["powder"] = {k: v for k, v in tgs.POWDER.items() if k != "breakage"}
+    return s
+
+
+def state_of(d, diag_id):
+    st, _, g = d.request("GET", "/v1/diagnoses/%d" % diag_id)
+    return g if st == 200 else {}
+
+
+def writes_meanwhile(f, d, diag_id):
+    """Step 3: two writers while the report is computed."""
+    spec = msd.emax(speed_rpm=777, time={"settle_s": 0.01, "warmup_s": 0.01,
+                                         "measure_s": 0.01})
+    st, _, j = d.request("POST", "/v1/jobs", spec)
+    f.check(st == 202, "a job POSTed while the report is computed: %s %s" %
+            (st, j))
+    st, _, e = d.request("POST", "/v1/experiments",
+                         {"name": "meanwhile", "measurements": [
+                             {"id": "p%d" % n, "observable": "power_w",
+                              "value": 0.02 * n, "sigma": 0.5,
+                              "conditions": tgs.conditions(n, 0.2)}
+                             for n in (900, 1100)]})
+    f.check(st == 201, "a set POSTed while the report is computed: %s %s" %
+            (st, e))
+    g = state_of(d, diag_id)
+    f.check(g.get("state") == "running",
+            "the report is still being computed after both writes (%s): "
+            "otherwise this test proves nothing" % g.get("state"))
+
+
+def run(f, binary):
+    tgs.CONDITIONS = CONDITIONS
+    d = msd.Daemon(binary, ARGS).start()
+    first = second = None
+    try:
+        lab = lab_set(f, d)
+        if lab is None:
+            return
+        opts = dict(tgs.OPTIONS, max_causes=3)
+        st, h, g = d.request("POST", "/v1/diagnoses",
+                             {"experiment": lab, "options": opts})
+        first = g.get("id")
+        f.check(st == 202 and g.get("state") == "running" and
+                g.get("progress") == 1 and g.get("report") is None,
+                "every job done: 202, running at progress 1, no report yet "
+                "(%s %s %s)" % (st, g.get("state"), g.get("progress")))
+        if first is None:
+            return
+        writes_meanwhile(f, d, first)
+        g = state_of(d, first)
+        f.check(g.get("state") == "running",
+                "still running just before the kill: %s" % g.get("state"))
+        d.kill9()
+    finally:
+        if d.proc is not None:
+            d.stop()
+    d.start()
+    try:
+        g = d.wait_state(f, "/v1/diagnoses/%d" % first, 240) or {}
+        r = g.get("report") or {}
+        f.check(g.get("state") == "done" and
+                len(r.get("gap", {}).get("per_measurement", [])) == 27 and
+                r.get("material", {}).get("source") == "fitted",
+                "after kill -9 and a restart the report is computed again: "
+                "%s, material %s" % (g.get("state"),
+                                     r.get("material", {}).get("source")))
+        opts = dict(tgs.OPTIONS, max_causes=2)
+        st, h, g2 = d.request("POST", "/v1/diagnoses",
+                              {"experiment": lab, "options": opts})
+        second = g2.get("id")
+        f.check(st == 202 and g2.get("state") == "running" and
+                second != first,
+                "other options: a second diagnosis, running (%s %s)" %
+                (st, g2.get("state")))
+        msd.wait_for(lambda: "diagnosis %d: computing" % (second or 0) in
+                     msd.log_text(d), 60,
+                     "the worker to start the second diagnosis's report")
+        st, _, c = d.request("DELETE", "/v1/diagnoses/%d" % (second or 0))
+        f.check(st == 200 and c.get("state") == "cancelled",
+                "DELETE while its report is computed -> cancelled: %s %s" %
+                (st, c))
+        mark = "diagnosis %d: 9 runs" % (second or 0)
+        msd.wait_for(lambda: mark in msd.log_text(d), 240,
+                     "the worker to finish the cancelled one's report")
+        f.check(state_of(d, second or 0).get("state") == "cancelled",
+                "the computed report does not overwrite the cancel")
+    finally:
+        f.check(d.stop() == 0, "SIGTERM: exit 0")
+    d.start()
+    try:
+        f.check(state_of(d, first).get("state") == "done" and
+                state_of(d, second or 0).get("state") == "cancelled",
+                "after a restart: the first done, the second cancelled")
+    finally:
+        f.check(d.stop() == 0, "exit 0 after the last restart")
+
+
+if __name__ == "__main__":
+    msd.main(run, sys.argv)
