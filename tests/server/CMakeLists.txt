@@ -181,9 +181,12 @@ set_tests_properties(${MS_SERVER_TESTS} PROPERTIES LABELS server)
 # (the DEM under TSan is 10-30x slower) — the store's unit test,
 # concurrent submissions, every thread at once with cancels and a
 # shutdown, two daemons on one file, connection limits and pooled
-# connections, the retention sweeper's thread beside the workers.
+# connections, the retention sweeper's thread beside the workers, the
+# diagnosis report worker (settled after its jobs, recomputed at start,
+# cancels; 14 s under TSan).
 if(MS_PYTHON3 AND MS_SANITIZE MATCHES "thread")
   set_property(TEST server_store server_conn_limit server_concurrency
                server_threads server_lock server_edges server_outputs
+               server_diagnoses
                APPEND PROPERTY LABELS tsan)
 endif()

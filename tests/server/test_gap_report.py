@@ -27,6 +27,9 @@ the database's write lock.
    does not overwrite the cancel (the log says the report was computed, the
    GET still says cancelled); a SIGTERM then exits 0, and after a restart
    the first diagnosis is still done and the second still cancelled.
+6. A third (other options) whose report is being computed when SIGTERM
+   comes: the daemon exits 0 without waiting for it (the log says so, and
+   has no line of that report done), and the next start computes it.
 """
 import os
 import random
@@ -166,10 +169,29 @@ def run(f, binary):
     finally:
         f.check(d.stop() == 0, "SIGTERM: exit 0")
     d.start()
+    third = None
     try:
         f.check(state_of(d, first).get("state") == "done" and
                 state_of(d, second or 0).get("state") == "cancelled",
                 "after a restart: the first done, the second cancelled")
+        opts = dict(tgs.OPTIONS, max_causes=3, next={"budget": 2})
+        st, h, g3 = d.request("POST", "/v1/diagnoses",
+                              {"experiment": lab, "options": opts})
+        third = g3.get("id", 0)
+        msd.wait_for(lambda: "diagnosis %d: computing" % third in
+                     msd.log_text(d), 60,
+                     "the worker to start the third diagnosis's report")
+    finally:
+        f.check(d.stop() == 0, "SIGTERM while a report is computed: exit 0")
+    f.check("stopped while a report was being computed" in msd.log_text(d) and
+            "diagnosis %d: 9 runs" % third not in msd.log_text(d),
+            "the stop did not wait for the report")
+    d.start()
+    try:
+        g = d.wait_state(f, "/v1/diagnoses/%d" % third, 240) or {}
+        f.check(g.get("state") == "done" and g.get("report"),
+                "the report the stop left is computed at the next start: %s"
+                % g.get("state"))
     finally:
         f.check(d.stop() == 0, "exit 0 after the last restart")
 
