@@ -18,6 +18,7 @@
 
 #include "jobs.h"
 #include "log.h"
+#include "metrics.h"
 #include "millsim/codec/codec.h"
 #include "millsim/gap/gap.h"
 #include "millsim/codec/gap_json.h"
@@ -338,7 +339,10 @@ static int gap_settle_one_report(int64_t id)
     log_msg(LOG_INFO, "diagnosis", "diagnosis %lld: computing its report",
             (long long)id);
     t0 = ms_mono_s();
-    if (gap_settle_compute(&in, &runs, &report, &error, &cause) != 0) {
+    metrics_report_computing(1, 0.0);
+    int cret = gap_settle_compute(&in, &runs, &report, &error, &cause);
+    metrics_report_computing(-1, cret == 0 ? ms_mono_s() - t0 : -1.0);
+    if (cret != 0) {
         log_msg(LOG_WARN, "diagnosis",
                 "diagnosis %lld: out of memory computing its report (retried "
                 "at the next start)",

@@ -44,6 +44,8 @@ static atomic_uint_fast64_t m_jobs_done, m_jobs_failed, m_jobs_cancelled;
 static atomic_uint_fast64_t m_job_us, m_job_count;
 static atomic_uint_fast64_t m_particle_steps;
 static atomic_uint_fast64_t m_recovered;
+static atomic_int m_reports_computing;
+static atomic_uint_fast64_t m_report_us, m_report_count;
 static atomic_uint_fast64_t m_store_retries;
 static double m_start_time;
 
@@ -147,6 +149,17 @@ void metrics_jobs_recovered(int n)
     if (n > 0)
         atomic_fetch_add_explicit(&m_recovered, (uint_fast64_t)n,
                                   memory_order_relaxed);
+}
+
+void metrics_report_computing(int delta, double seconds)
+{
+    atomic_fetch_add_explicit(&m_reports_computing, delta,
+                              memory_order_relaxed);
+    if (delta < 0 && seconds >= 0.0) {
+        atomic_fetch_add_explicit(&m_report_us, (uint_fast64_t)(seconds * 1e6),
+                                  memory_order_relaxed);
+        atomic_fetch_add_explicit(&m_report_count, 1, memory_order_relaxed);
+    }
 }
 
 void metrics_store_retry(void)
@@ -271,6 +284,19 @@ char *metrics_render(const int64_t *jobs_by_state, size_t nstates,
                   "millsim_mesh_upload_bytes %lld\n",
                   (long long)atomic_load_explicit(&m_mesh_uploading,
                                                   memory_order_relaxed));
+    strbuf_printf(
+        &sb,
+        "# HELP millsim_diagnosis_reports_computing Diagnosis "
+        "reports being computed now (outside every transaction).\n"
+        "# TYPE millsim_diagnosis_reports_computing gauge\n"
+        "millsim_diagnosis_reports_computing %d\n"
+        "# HELP millsim_diagnosis_report_seconds Wall time of the "
+        "diagnosis reports computed by this process.\n"
+        "# TYPE millsim_diagnosis_report_seconds summary\n"
+        "millsim_diagnosis_report_seconds_sum %.6f\n"
+        "millsim_diagnosis_report_seconds_count %llu\n",
+        atomic_load_explicit(&m_reports_computing, memory_order_relaxed),
+        (double)LOAD(m_report_us) / 1e6, LOAD(m_report_count));
     strbuf_puts(&sb, "# HELP millsim_jobs Jobs in the database, by state.\n"
                      "# TYPE millsim_jobs gauge\n");
     for (size_t i = 0; i < nstates; i++)

@@ -69,6 +69,10 @@ void metrics_inflight(int delta);
 void metrics_job_finished(const char *result, double seconds,
                           uint64_t particle_steps);
 void metrics_jobs_recovered(int n);
+/* The diagnosis report worker (server/api/gap_settle.c) began (+1) or
+ * ended (-1) computing a report, which took seconds (< 0: it ran out of
+ * memory, not counted). */
+void metrics_report_computing(int delta, double seconds);
 /* An executor's write of a job's outcome failed and will be retried. */
 void metrics_store_retry(void);
 

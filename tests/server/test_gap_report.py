@@ -13,7 +13,8 @@ the database's write lock.
    parameters) and compound causes: a report that takes seconds (15 s on
    this 2-core machine), over every job already done.
 2. Its POST answers 202 with state running at progress 1: the report was
-   not computed in the request.
+   not computed in the request; the gauge millsim_diagnosis_reports_computing
+   says 1 (and 0 once the reports are done, with their count).
 3. While the report is computed: POST /v1/jobs of a new job and POST
    /v1/experiments are answered 202 and 201, so neither waited more than
    the 1 s busy timeout for the lock; the diagnosis must still be running
@@ -128,6 +129,9 @@ def run(f, binary):
                 "(%s %s %s)" % (st, g.get("state"), g.get("progress")))
         if first is None:
             return
+        f.check(msd.eventually(lambda: msd.metric(
+            d, "millsim_diagnosis_reports_computing") == 1, 30),
+            "the gauge of reports being computed is 1")
         writes_meanwhile(f, d, first)
         g = state_of(d, first)
         f.check(g.get("state") == "running",
@@ -166,6 +170,9 @@ def run(f, binary):
                      "the worker to finish the cancelled one's report")
         f.check(state_of(d, second or 0).get("state") == "cancelled",
                 "the computed report does not overwrite the cancel")
+        f.check(msd.metric(d, "millsim_diagnosis_reports_computing") == 0 and
+                msd.metric(d, "millsim_diagnosis_report_seconds_count") >= 2,
+                "after the reports: the gauge 0, >= 2 reports counted")
     finally:
         f.check(d.stop() == 0, "SIGTERM: exit 0")
     d.start()
