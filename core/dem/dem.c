@@ -26,44 +26,53 @@
  * indices are those after renumbering, the ranges never
  * move). Outside a rebuild, the worker that owns a block writes only its
  * media's positions, velocities, forces and wall slots, the list rows of
- * its media (row i holds the pairs (i, j > i)) and its block's tally, so
- * every pair and every wall slot is visited by exactly one worker; a
- * rebuild (list, renumbering, reverse list) is done by one worker while
- * the others wait. A step is a fixed sequence of stages, in
- * the manner of the solver stages of Box2D v3 (b2SolverStage): each
- * worker runs a stage on its own block, and a stage is complete for every
- * block before the next begins (the team's barrier, dem_team_sync, with
- * several workers;
- * with one worker the same stage functions simply run one after another,
- * so the serial step is the parallel step with T = 1, not a second path):
- *   DRIFT    first half kick, drift, velocity estimate, jar frame and
- *            "moved more than half the skin?" of own media    -- barrier
+ * its media (row i holds the pairs (i, j > i)), its block's tally and its
+ * block's part of the cross-range shares (below), so every pair and every
+ * wall slot is visited by exactly one worker; a rebuild (list,
+ * renumbering) is done by one worker while the others wait. A step is a fixed
+ * sequence of stages, in the manner of the solver stages of Box2D v3
+ * (b2SolverStage): each worker runs a stage on its own block, and a stage is
+ * complete for every block before the next begins (the team's barrier,
+ * dem_team_sync, with several workers; with one worker the same stage functions
+ * simply run one after another, so the serial step is the parallel step with T
+ * = 1, not a second path): DRIFT    first half kick, drift, velocity estimate,
+ * jar frame and "moved more than half the skin?" of own media    -- barrier
  *   REBUILD  only if some block said so: one worker rebuilds   -- barrier
  *   FORCES   wall contacts and list rows of own media          -- barrier
  *   KICK     cross-range partner shares, gravity, second half kick
  * A pair's force is computed once, by the owner of i. i's share is added
  * to f_i at once; so is j's share to f_j when j lies in the same block
- * (j < the block's end). When j lies in a later block, j's share is left
- * in the entry's pair_out and j's owner adds it in the KICK stage, walking
- * j's reverse list, which holds exactly those cross-range entries in
- * increasing entry order (dem_list.c). No per-worker force buffers exist
- * and no force is reduced over workers: the only writes that cross blocks
- * are the pair_out entries of pairs straddling two blocks (reads of a
- * neighbouring block's positions and velocities, after the DRIFT barrier,
- * are the other traffic). Tallies (events and dissipation of a pair go to
- * i's block) and the stored elastic energy are kept per block and summed
- * in block order.
+ * (j < the block's end). When j lies in a later block, j's share and j
+ * are appended, in entry order, to the block's part of pair_out (only
+ * contacts of this pass: a handful per step for a small charge), and in
+ * the KICK stage j's owner walks the earlier blocks' parts in block order
+ * and adds the shares of its media, so f_j receives them in increasing
+ * entry order. No per-worker force buffers exist and no force is reduced
+ * over workers: the only writes that cross blocks are those pair_out
+ * records (reads of a neighbouring block's positions and velocities,
+ * after the DRIFT barrier, are the other traffic). Tallies (events and
+ * dissipation of a pair go to i's block) and the stored elastic energy are kept
+ * per block and summed in block order.
+ *
+ * A thread runs consecutive blocks (thread k of m: blocks k T / m ..
+ * (k + 1) T / m - 1), and a stage over such a span is one call: the
+ * streaming loops of DRIFT and KICK are element-wise (dem_stream.c), the
+ * AVX2 law is per contact (dem_simd.c), and the force loop switches the
+ * tally, energy, log buffer and share part at each block end, so a span
+ * gives what its blocks one by one give, bit for bit, and two blocks on
+ * one thread cost little more than one (issue 23: 1.01 x the
+ * instructions of one block for 42 media, docs/validation.md).
  *
  * The order of every sum is fixed by the data, never by timing: f_j
  * receives the shares of in-block rows i < j in increasing i, then its
  * wall contacts, then its own row, then the cross-block shares in entry
  * order, then gravity. Hence:
- * - one worker: no pair crosses a block, so there are no pair_out writes
- *   and no reverse list, and every force is summed in the order of a plain
+ * - one worker: no pair crosses a block, so there are no pair_out writes,
+ *   and every force is summed in the order of a plain
  *   serial loop over i; a run is bit-for-bit reproducible for a seed;
  * - T workers: same blocks, same lists, same order, so a run is
  *   reproducible for that T, whatever number m of threads shares the
- *   blocks (a thread takes blocks tid, tid + m, ...). dem_team.c chooses
+ *   blocks (a thread takes a span of them, above). dem_team.c chooses
  *   m per dem_step call, 1 or T, by timing, so a second thread that does
  *   not pay (a small charge, a busy machine) is dropped without changing
  *   a bit of the result. It differs from T = 1 by rounding only,
@@ -129,8 +138,7 @@ void dem_free(struct dem *d)
     free(d->cell_of);
     free(d->wlo);
     free(d->po);
-    free(d->rstart);
-    free(d->rlist);
+    free(d->nout_t);
     free(d->uel_t);
     free(d->need_t);
     free(d->perm);
@@ -230,8 +238,8 @@ static int alloc_arrays(struct dem *d)
             d->id[i] = (int)i;
     }
     if (d->threads > 1) {
-        d->rstart = xcalloc(n + 1, sizeof(int));
-        if (!d->rstart)
+        d->nout_t = xcalloc(nt * PAD, sizeof(long));
+        if (!d->nout_t)
             return -1;
     }
     return 0;
@@ -394,24 +402,32 @@ double dem_elastic(const struct dem *d)
 
 /* ------------------------------------------------------------ stages */
 
-/* A block of media [i0, i1) and the slots of its worker. `gather`: the
- * block is one of several, so its cross-range shares wait in pair_out. */
-struct block {
-    int id, i0, i1, gather;
+/* The consecutive blocks b0 .. b1-1 that one call of a stage runs, block
+ * b being media [lo[b], lo[b + 1]) with its own slots (tally, energy,
+ * log buffer, rebuild flag); lo is d->wlo, or {0, n} for dem_prime's one
+ * block. `gather`: the blocks are of several, so cross-range shares wait
+ * in pair_out. A stage over a span is the stage over each of its blocks
+ * in turn, bit for bit (the file-top comment): the streaming loops are
+ * element-wise, and the force loop switches the slots at each block end. */
+struct span {
+    const int *lo;
+    int b0, b1, gather;
 };
 
-static struct block block_of(const struct dem *d, int b)
+/* Thread k of m: blocks [k nb / m, (k + 1) nb / m). */
+static struct span span_of(const struct dem *d, int k, int m)
 {
-    return (struct block){.id = b,
-                          .i0 = d->wlo[b],
-                          .i1 = d->wlo[b + 1],
-                          .gather = d->threads > 1};
+    const int nb = d->threads;
+    return (struct span){.lo = d->wlo,
+                         .b0 = (int)((long)k * nb / m),
+                         .b1 = (int)((long)(k + 1) * nb / m),
+                         .gather = nb > 1};
 }
 
-/* One thread's share of the step: blocks first, first + stride, ... and
- * its own copy of the mill clock and pose. */
+/* One thread's share of the step (a span) and its own copy of the mill
+ * clock and pose. */
 struct worker {
-    int first, stride;
+    struct span sp;
     double t;
     struct ms_pose pose;
 };
@@ -504,12 +520,13 @@ pair_law(struct dem *d, const struct pair_k *pk, int e, int i,
 /*
  * What the contact in lane l of o, list entry e (row i), does: its event
  * (start, log), its dissipation and energy, i's share to f/tq; so does j's when
- * j < i1 (same block), else it goes to po[e] for j's owner. Both paths of the
- * pair law end here, in list order, so their sums are the same.
+ * j < i1 (same block), else it is appended at *out for j's owner. Both paths of
+ * the pair law end here, in list order, so their sums are the same.
  */
 static inline __attribute__((always_inline)) void
 pair_apply(struct dem *d, int e, int i, int i1, const struct pair_res4 *o,
-           int l, struct dem_tally *ta, struct ev_buf *eb, double *uel)
+           int l, struct dem_tally *ta, struct ev_buf *eb, double *uel,
+           struct pair_out **out)
 {
     struct pair *q = &d->pairs[e];
     const int j = q->j;
@@ -540,7 +557,8 @@ pair_apply(struct dem *d, int e, int i, int i1, const struct pair_res4 *o,
             tj[k] += o->tm[k][l];
         }
     } else {
-        struct pair_out *po = &d->po[e];
+        struct pair_out *po = (*out)++;
+        po->j = j;
         for (int k = 0; k < 3; k++) {
             po->f[k] = -o->f[k][l];
             po->t[k] = o->tm[k][l];
@@ -551,135 +569,161 @@ pair_apply(struct dem *d, int e, int i, int i1, const struct pair_res4 *o,
     *uel += o->uel[l];
 }
 
-/* FORCES of block bk: its wall contacts and its rows of the half list
- * (a pair out of reach ends its contact, if it had one). eb: the block's
- * collision-log buffer, or NULL; `mesh`: the jar is a triangle mesh;
- * `simd`: the AVX2 law has computed the block's contacts first (in list
- * order; dem_simd.c) and the loop only applies them. All three are
+/* FORCES of the blocks of sp: their wall contacts and their rows of the
+ * half list (a pair out of reach ends its contact, if it had one), each
+ * block's into its own tally, energy and log buffer, with the partner
+ * shares beyond its own end appended to its part of po (dem_int.h).
+ * eb: the log buffers (one per block), or NULL; `mesh`: the jar is a
+ * triangle mesh; `simd`: the AVX2 law has computed the span's contacts
+ * first (in list order, one call: the lane law is per contact;
+ * dem_simd.c) and the loop only applies them. All three are
  * constants at each call site (stage_forces), so each copy of the loop
  * holds only its own code: without a log, the loop without the log's; in
  * an analytic jar, the loop without the mesh's. */
 static inline __attribute__((always_inline)) void
-forces_of(struct dem *d, const struct block *bk, struct ev_buf *eb,
+forces_of(struct dem *d, const struct span *sp, struct ev_buf *eb,
           const int mesh, const int simd)
 {
-    const int i0 = bk->i0, i1 = bk->i1;
     const struct pair_k pk = dem_pair_k(d);
     const double tr2 = pk.two_r * pk.two_r;
-    struct dem_tally *ta = &d->tally[bk->id].t;
-    double uel = 0.0;
-    const long off = d->nstart[i0];
+    const long off = d->nstart[sp->lo[sp->b0]];
     const int *ce = simd ? &d->pcand[off] : NULL;
     const int *pe = simd ? &d->pend[off] : NULL;
-    struct pair_res4 *res = simd ? &d->pres[off / 4 + bk->id] : NULL;
+    struct pair_res4 *res = simd ? &d->pres[off / 4 + sp->b0] : NULL;
     long nx = 0;
-    const long nc = simd ? dem_pairs_avx2(d, &pk, i0, i1, off, res, &nx) : 0;
+    const long nc = simd ? dem_pairs_avx2(d, &pk, sp->lo[sp->b0],
+                                          sp->lo[sp->b1], off, res, &nx)
+                         : 0;
     long c = 0, x = 0;
-    /* f and tq of the block are zero here: DRIFT zeroed them (dem_prime
+    /* f and tq of the blocks are zero here: DRIFT zeroed them (dem_prime
      * for the first pass). */
-    for (int i = i0; i < i1; i++) {
-        const double *xi = &d->x[3 * i];
-        if (mesh)
-            dem_mesh_walls(d, i, ta, eb, &uel);
-        else if (d->p.walls)
-            walls_of(d, i, ta, eb, &uel);
-        if (simd) {
-            /* The row's contacts and ending contacts, merged in list
-             * order: the order of the scalar loop below, without walking
-             * the entries that do neither. */
-            const int e1 = d->nstart[i + 1];
-            for (;;) {
-                const int a = c < nc && ce[c] < e1 ? ce[c] : e1;
-                const int b = x < nx && pe[x] < e1 ? pe[x] : e1;
-                if (a < b) {
-                    pair_apply(d, a, i, i1, &res[c >> 2], (int)(c & 3), ta, eb,
-                               &uel);
-                    c++;
-                } else if (b < e1) {
-                    struct pair *q = &d->pairs[b];
-                    event_end(d, ta, eb, &q->active, q->xi, &q->ut, &q->diss);
-                    x++;
-                } else {
-                    break;
+    for (int bl = sp->b0; bl < sp->b1; bl++) {
+        const int i1 = sp->lo[bl + 1];
+        struct dem_tally *ta = &d->tally[bl].t;
+        struct ev_buf *ebl = eb ? &eb[bl] : NULL;
+        struct pair_out *const out0 =
+            sp->gather && d->po ? &d->po[d->nstart[sp->lo[bl]]] : NULL;
+        struct pair_out *out = out0;
+        double uel = 0.0;
+        for (int i = sp->lo[bl]; i < i1; i++) {
+            const double *xi = &d->x[3 * i];
+            if (mesh)
+                dem_mesh_walls(d, i, ta, ebl, &uel);
+            else if (d->p.walls)
+                walls_of(d, i, ta, ebl, &uel);
+            if (simd) {
+                /* The row's contacts and ending contacts, merged in list
+                 * order: the order of the scalar loop below, without
+                 * walking the entries that do neither. */
+                const int e1 = d->nstart[i + 1];
+                for (;;) {
+                    const int a = c < nc && ce[c] < e1 ? ce[c] : e1;
+                    const int b = x < nx && pe[x] < e1 ? pe[x] : e1;
+                    if (a < b) {
+                        pair_apply(d, a, i, i1, &res[c >> 2], (int)(c & 3), ta,
+                                   ebl, &uel, &out);
+                        c++;
+                    } else if (b < e1) {
+                        struct pair *q = &d->pairs[b];
+                        event_end(d, ta, ebl, &q->active, q->xi, &q->ut,
+                                  &q->diss);
+                        x++;
+                    } else {
+                        break;
+                    }
+                }
+                continue;
+            }
+            for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
+                struct pair *q = &d->pairs[e];
+                const double *xk = &d->x[3 * q->j];
+                double dx[3] = {xk[0] - xi[0], xk[1] - xi[1], xk[2] - xi[2]};
+                double dist2 = vdot(dx, dx);
+                if (dist2 < tr2) {
+                    struct pair_res4 o;
+                    pair_law(d, &pk, e, i, dx, dist2, &o);
+                    pair_apply(d, e, i, i1, &o, 0, ta, ebl, &uel, &out);
+                } else if (q->active) {
+                    event_end(d, ta, ebl, &q->active, q->xi, &q->ut, &q->diss);
                 }
             }
-            continue;
         }
-        for (int e = d->nstart[i]; e < d->nstart[i + 1]; e++) {
-            struct pair *q = &d->pairs[e];
-            const double *xk = &d->x[3 * q->j];
-            double dx[3] = {xk[0] - xi[0], xk[1] - xi[1], xk[2] - xi[2]};
-            double dist2 = vdot(dx, dx);
-            if (dist2 < tr2) {
-                struct pair_res4 o;
-                pair_law(d, &pk, e, i, dx, dist2, &o);
-                pair_apply(d, e, i, i1, &o, 0, ta, eb, &uel);
-            } else if (q->active) {
-                event_end(d, ta, eb, &q->active, q->xi, &q->ut, &q->diss);
-            }
-        }
+        d->uel_t[bl * PAD] = uel;
+        if (out0)
+            d->nout_t[bl * PAD] = out - out0;
     }
-    d->uel_t[bk->id * PAD] = uel;
 }
 
-static void stage_forces(struct dem *d, const struct block *bk)
+static void stage_forces(struct dem *d, const struct span *sp)
 {
-    struct ev_buf *eb = d->ev ? &d->ev->buf[bk->id] : NULL;
+    struct ev_buf *eb = d->ev ? d->ev->buf : NULL;
     if (d->simd == DEM_SIMD_AVX2) {
         if (d->p.geom.mesh)
-            forces_of(d, bk, eb, 1, 1);
+            forces_of(d, sp, eb, 1, 1);
         else
-            forces_of(d, bk, eb, 0, 1);
+            forces_of(d, sp, eb, 0, 1);
     } else if (d->p.geom.mesh) {
         if (eb)
-            forces_of(d, bk, eb, 1, 0);
+            forces_of(d, sp, eb, 1, 0);
         else
-            forces_of(d, bk, NULL, 1, 0);
+            forces_of(d, sp, NULL, 1, 0);
     } else {
         if (eb)
-            forces_of(d, bk, eb, 0, 0);
+            forces_of(d, sp, eb, 0, 0);
         else
-            forces_of(d, bk, NULL, 0, 0);
+            forces_of(d, sp, NULL, 0, 0);
     }
 }
 
-/* DRIFT of block bk: half kick, drift and velocity estimate (which also
- * zeroes the block's forces for FORCES), then the jar frame and the
- * rebuild flag (dem_stream.c). */
-static void stage_drift(struct dem *d, const struct block *bk,
+/* DRIFT of the blocks of sp: half kick, drift and velocity estimate
+ * (which also zeroes their forces for FORCES), then the jar frame and
+ * the rebuild flag, all element-wise (dem_stream.c); the span's flag is
+ * its first block's, the others' are cleared. */
+static void stage_drift(struct dem *d, const struct span *sp,
                         const struct ms_pose *pose)
 {
-    dem_stream_kick_drift(d, bk->i0, bk->i1);
-    d->need_t[bk->id * PAD] = dem_stream_jar_frame(d, bk->i0, bk->i1, pose);
+    const int i0 = sp->lo[sp->b0], i1 = sp->lo[sp->b1];
+    dem_stream_kick_drift(d, i0, i1);
+    d->need_t[sp->b0 * PAD] = dem_stream_jar_frame(d, i0, i1, pose);
+    for (int b = sp->b0 + 1; b < sp->b1; b++)
+        d->need_t[b * PAD] = 0;
 }
 
 /*
- * KICK of block bk: add the cross-range partner shares (reverse list, in
- * entry order; an entry not in contact this pass wrote nothing) and
- * gravity m g, then (second) the second half kick v += F dt/2m.
+ * KICK of the blocks of sp: add the cross-range partner shares and
+ * gravity m g, then (second) the second half kick v += F dt/2m. The
+ * shares into the span's media are those of the earlier blocks' parts of
+ * po, walked in block order and each part in its order: so every medium
+ * j receives its shares in increasing list entry, whatever the span, and
+ * each medium's sum is its own (shares, then gravity).
  */
-static void stage_kick(struct dem *d, const struct block *bk, int second)
+static void stage_kick(struct dem *d, const struct span *sp, int second)
 {
     const double mg[3] = {d->m * d->p.gravity[0], d->m * d->p.gravity[1],
                           d->m * d->p.gravity[2]};
     double *f = d->f, *tq = d->tq;
-    if (bk->gather)
-        for (int j = bk->i0; j < bk->i1; j++)
-            for (int r = d->rstart[j]; r < d->rstart[j + 1]; r++) {
-                int e = d->rlist[r];
-                if (!d->pairs[e].active)
+    const int i0 = sp->lo[sp->b0], i1 = sp->lo[sp->b1];
+    if (sp->gather)
+        for (int a = 0; a + 1 < sp->b1; a++) {
+            const long no = d->nout_t[a * PAD];
+            if (no == 0)
+                continue;
+            const struct pair_out *o = &d->po[d->nstart[d->wlo[a]]];
+            for (long k = 0; k < no; k++) {
+                const int j = o[k].j;
+                if (j < i0 || j >= i1)
                     continue;
-                const struct pair_out *o = &d->po[e];
-                for (int k = 0; k < 3; k++) {
-                    f[3 * j + k] += o->f[k];
-                    tq[3 * j + k] += o->t[k];
+                for (int c = 0; c < 3; c++) {
+                    f[3 * j + c] += o[k].f[c];
+                    tq[3 * j + c] += o[k].t[c];
                 }
             }
-    for (int j = bk->i0; j < bk->i1; j++)
+        }
+    for (int j = i0; j < i1; j++)
         for (int k = 0; k < 3; k++)
             f[3 * j + k] += mg[k];
     if (second)
-        dem_stream_kick(d, bk->i0, bk->i1);
+        dem_stream_kick(d, i0, i1);
 }
 
 /* Wait until every worker has finished the current stage. */
@@ -711,11 +755,8 @@ static void worker_steps(struct dem *d, struct worker *wk, long nsteps)
             d->p.pose(d->p.motion, wk->t - d->t_motion, &wk->pose);
         else
             mill_pose_rest(&wk->pose);
-        for (int b = wk->first; b < nb; b += wk->stride) {
-            struct block bk = block_of(d, b);
-            stage_drift(d, &bk, &wk->pose);
-        }
-        if (wk->first == 0) {
+        stage_drift(d, &wk->sp, &wk->pose);
+        if (wk->sp.b0 == 0) {
             d->t = wk->t;
             d->pose = wk->pose;
         }
@@ -724,28 +765,23 @@ static void worker_steps(struct dem *d, struct worker *wk, long nsteps)
         for (int b = 0; b < nb; b++)
             any |= d->need_t[b * PAD];
         if (any) {
-            if (wk->first == 0)
+            if (wk->sp.b0 == 0)
                 d->step_err = dem_list_rebuild(d);
             sync_workers(d);
             if (d->step_err != MS_OK)
                 return;
         }
-        for (int b = wk->first; b < nb; b += wk->stride) {
-            struct block bk = block_of(d, b);
-            stage_forces(d, &bk);
-        }
+        stage_forces(d, &wk->sp);
         sync_workers(d);
-        for (int b = wk->first; b < nb; b += wk->stride) {
-            struct block bk = block_of(d, b);
-            stage_kick(d, &bk, 1);
-        }
+        stage_kick(d, &wk->sp, 1);
     }
 }
 
 ms_err dem_prime(struct dem *d)
 {
     /* One block over all media: every partner is in range. */
-    const struct block all = {.id = 0, .i0 = 0, .i1 = d->n, .gather = 0};
+    const int lo[2] = {0, d->n};
+    const struct span all = {.lo = lo, .b0 = 0, .b1 = 1, .gather = 0};
     const double hm = 0.5 * d->p.dt / d->m, hi = 0.5 * d->p.dt / d->inertia;
     update_pose(d);
     if (dem_stream_jar_frame(d, 0, d->n, &d->pose)) {
@@ -775,10 +811,10 @@ struct step_call {
     double t0;
 };
 
-static void step_worker(void *ctx, int first, int stride)
+static void step_worker(void *ctx, int k, int m)
 {
     struct step_call *c = ctx;
-    struct worker wk = {.first = first, .stride = stride, .t = c->t0};
+    struct worker wk = {.sp = span_of(c->d, k, m), .t = c->t0};
     worker_steps(c->d, &wk, c->nsteps);
 }
 

@@ -1,6 +1,6 @@
 /*
  * dem_int.h — internals shared by dem.c (forces and the stepper) and
- * dem_list.c (cell grid, neighbour list, renumbering, reverse list).
+ * dem_list.c (cell grid, neighbour list, renumbering).
  * Private to those two files; everything else goes through dem.h.
  *
  * Invariants the two files rely on (see the essay at the top of dem.c):
@@ -8,10 +8,10 @@
  *   j > i sorted by j, each owning its contact history;
  * - worker w owns media wlo[w] .. wlo[w+1]-1 (fixed by n and the thread
  *   count for the life of the engine);
- * - with several workers, for every medium j, rlist[rstart[j] ..
- *   rstart[j+1]) lists, in increasing entry order, the list entries whose
- *   partner is j and whose row belongs to another worker than j's (the
- *   cross-range entries); nothing else is in the reverse list.
+ * - with several workers, block w's FORCES appends, in increasing entry
+ *   order, one pair_out for each of its rows' contacts whose partner lies
+ *   beyond its range (a cross-range contact) at po[nstart[wlo[w]] ..],
+ *   nout_t[w * PAD] of them; nothing else is in po.
  */
 #ifndef MILLSIM_DEM_INT_H
 #define MILLSIM_DEM_INT_H
@@ -34,6 +34,7 @@ struct pair {
 struct pair_out {
     double f[3];
     double t[3];
+    int j;
 };
 
 /* The results of up to four media–media contacts, lane l of each array
@@ -139,9 +140,9 @@ struct dem {
     int threads;
     int *wlo;                 /* threads + 1: media range of each worker */
     int *need_t;              /* per worker: "rebuild needed", padded */
-    struct pair_out *po;      /* per list entry: partner share (cross-range) */
-    int *rstart, *rlist;      /* reverse list of cross-range entries */
-    long cap_po;              /* entries po and rlist have room for */
+    struct pair_out *po;      /* cross-range contacts' shares, by block */
+    long *nout_t;             /* per worker: its shares in po, padded */
+    long cap_po;              /* entries po has room for */
     double *uel_t;            /* per worker: elastic energy, padded */
     struct tally_slot *tally; /* per worker */
     ms_err step_err;          /* a rebuild's error, seen by every worker */
@@ -178,7 +179,8 @@ MS_MUST_CHECK ms_err dem_list_grid(struct dem *d, const double *xyz);
 
 /* Rebuild the neighbour list from the jar-frame positions xj, carrying
  * every contact history over; renumber the media first when p.reorder is
- * set; with several workers rebuild the reverse list. MS_EUNSTABLE when a
+ * set; with several workers make room for the cross-range shares
+ * (dem_int.h: po). MS_EUNSTABLE when a
  * medium has left the chamber or is not finite, MS_ENOMEM on OOM. */
 MS_MUST_CHECK ms_err dem_list_rebuild(struct dem *d);
 

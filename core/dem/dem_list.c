@@ -1,15 +1,14 @@
 /*
  * dem_list.c — the DEM engine's neighbour bookkeeping: the cell grid in
  * jar coordinates, the half neighbour list with its carried-over contact
- * history, the renumbering of media in cell order, and the reverse list
- * of cross-range entries that the workers of dem.c gather partner forces
- * through.
+ * history, the renumbering of media in cell order, and the room for the
+ * cross-range partner shares that the workers of dem.c gather.
  *
  * Invariants (dem_int.h): rows sorted by partner, j > i; a rebuild keeps
  * the history of every pair still in range (merge of two sorted rows), so
  * a contact never loses its spring and an event is never counted twice;
- * the order of everything built here depends only on the positions (and,
- * for the reverse list, on the fixed worker ranges), never on timing.
+ * the order of everything built here depends only on the positions,
+ * never on timing.
  * Geometry only: no physical formula lives in this file.
  */
 #include <math.h>
@@ -259,51 +258,25 @@ static ms_err reorder(struct dem *d, size_t ncell)
 }
 
 /*
- * Several workers: for every medium j the cross-range entries whose
- * partner it is (CSR, in increasing entry order), and room for one
- * pair_out per entry. An entry of row i is cross-range when its partner j
- * lies beyond the end of the range of i's worker (j > i always, so it
+ * Several workers: room for one pair_out per list entry, so that block
+ * w's cross-range shares fit at po[nstart[wlo[w]] ..] (at most one per
+ * entry of its rows). An entry of row i is cross-range when its partner
+ * j lies beyond the end of the range of i's worker (j > i always, so it
  * then belongs to a later worker); a partner inside the range is summed
- * directly by the force stage and never appears here.
+ * directly by the force stage and never appears there.
  */
-static ms_err build_reverse(struct dem *d)
+static ms_err reserve_out(struct dem *d)
 {
-    const int n = d->n, nt = d->threads;
     const long np = d->npairs;
     if (np > d->cap_po) {
         long cap = d->cap_po ? d->cap_po : 1024;
         while (cap < np)
             cap *= 2;
         struct pair_out *po = realloc(d->po, (size_t)cap * sizeof *po);
-        int *rl = realloc(d->rlist, (size_t)cap * sizeof *rl);
-        if (po)
-            d->po = po;
-        if (rl)
-            d->rlist = rl;
-        if (!po || !rl)
+        if (!po)
             return MS_ENOMEM;
+        d->po = po;
         d->cap_po = cap;
-    }
-    int *rs = d->rstart;
-    memset(rs, 0, ((size_t)n + 1) * sizeof *rs);
-    for (int w = 0; w < nt; w++) {
-        const int end = d->wlo[w + 1];
-        for (int e = d->nstart[d->wlo[w]]; e < d->nstart[end]; e++)
-            if (d->pairs[e].j >= end)
-                rs[d->pairs[e].j + 1]++;
-    }
-    for (int j = 0; j < n; j++)
-        rs[j + 1] += rs[j];
-    /* Fill with a cursor per row: perm is free scratch only with reorder,
-     * so use the cell_next array (rebuilt at every rebuild anyway). */
-    int *cur = d->cell_next;
-    for (int j = 0; j < n; j++)
-        cur[j] = rs[j];
-    for (int w = 0; w < nt; w++) {
-        const int end = d->wlo[w + 1];
-        for (int e = d->nstart[d->wlo[w]]; e < d->nstart[end]; e++)
-            if (d->pairs[e].j >= end)
-                d->rlist[cur[d->pairs[e].j]++] = e;
     }
     return MS_OK;
 }
@@ -414,6 +387,6 @@ ms_err dem_list_rebuild(struct dem *d)
     if (d->simd == DEM_SIMD_AVX2 && dem_simd_reserve(d) != 0)
         return MS_ENOMEM;
     if (d->threads > 1)
-        return build_reverse(d);
+        return reserve_out(d);
     return MS_OK;
 }

@@ -13,8 +13,8 @@
 
 struct dem_team;
 
-/* Work of worker `first` of a team of `stride` (dem.c's worker_steps). */
-typedef void (*dem_team_fn)(void *ctx, int first, int stride);
+/* Work of worker k of a team of m (dem.c's worker_steps). */
+typedef void (*dem_team_fn)(void *ctx, int k, int m);
 
 /* A team of at most n threads (n >= 1; no thread is started before the
  * first call that needs one). NULL on allocation failure. */

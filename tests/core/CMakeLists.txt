@@ -45,9 +45,10 @@ set_tests_properties(core.test_simd PROPERTIES SKIP_RETURN_CODE 77)
 # The physics tests on both paths of the pair law (docs/validation.md):
 # without MILLSIM_SIMD they run the default, auto, which is AVX2 where the
 # CPU has it (scalar elsewhere, which test_simd reports as skipped); the
-# .scalar copies force the scalar path. test_mesh_dem has no copy: the mesh
+# .scalar copies force the scalar path (test_threads: the team's blocks
+# bit for bit on it too). test_mesh_dem has no copy: the mesh
 # walls are not vectorised, and test_simd holds the pair law bit for bit.
-foreach(t test_contact test_energy test_paths test_collisions)
+foreach(t test_contact test_energy test_paths test_collisions test_threads)
   add_test(NAME core.${t}.scalar COMMAND ${t})
   set_tests_properties(core.${t}.scalar PROPERTIES LABELS "core;simd"
                        TIMEOUT 600 ENVIRONMENT MILLSIM_SIMD=scalar)

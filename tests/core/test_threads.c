@@ -5,8 +5,9 @@
  *   and never more than the cores, and a run with it is the one-thread
  *   run bit for bit;
  * - how many threads share an engine's blocks changes no bit of the
- *   state: two blocks stepped by one thread and by two leave the same
- *   positions, velocities and spins;
+ *   state: two (three) blocks stepped by one thread, by one thread each
+ *   and by every count in between leave the same positions, velocities
+ *   and spins (on each pair law path: core.test_threads.scalar);
  * - a count above the idle cores (more than the machine has: whatever
  *   its load) adds the warning threads_oversubscribed, and the physics of
  *   two such runs is the same bit for bit.
@@ -90,7 +91,7 @@ static void test_auto_run(void)
 #define N      120
 #define RADIUS 2.5e-3
 
-static struct dem *engine(const double *xyz, int team)
+static struct dem *engine(const double *xyz, int blocks, int team)
 {
     double e_star, g_star;
     dem_moduli(8e10, 0.3, &e_star, &g_star);
@@ -106,7 +107,7 @@ static struct dem *engine(const double *xyz, int team)
         .gravity = {0.0, -300.0, 0.0},
         .geom = {.a = 0.025, .hz = 0.02},
         .walls = 1,
-        .threads = 2,
+        .threads = blocks,
         .reorder = 1,
     };
     struct dem *d = dem_new(&p, N, xyz);
@@ -122,7 +123,8 @@ static struct dem *engine(const double *xyz, int team)
     return d;
 }
 
-static void test_team_invariance(void)
+/* nb blocks on one thread, on nb and switching between every count. */
+static void team_invariance(int nb)
 {
     struct ms_spec s;
     char msg[256];
@@ -142,12 +144,15 @@ static void test_team_invariance(void)
         CHECK(place_media(sites, cap, s.media_diameter_mm, N, 3, xyz) == MS_OK);
         free(sites);
     }
-    /* one thread for both blocks, two threads, chosen by timing */
-    struct dem *d[3] = {engine(xyz, 1), engine(xyz, 2), engine(xyz, 0)};
+    /* one thread for all blocks, a thread per block, switching between
+     * timing's choice (0) and each count 1 .. nb (with 3 blocks on 2
+     * threads one thread runs two blocks) */
+    struct dem *d[3] = {engine(xyz, nb, 1), engine(xyz, nb, nb),
+                        engine(xyz, nb, 0)};
     for (long k = 0; k < 6000; k += 300)
         for (int e = 0; e < 3; e++) {
-            if (e == 2) /* switch between 1 and 2 within the run */
-                dem_set_team(d[e], (int)(k / 300) % 3);
+            if (e == 2)
+                dem_set_team(d[e], (int)(k / 300) % (nb + 1));
             CHECK(dem_step(d[e], 300) == MS_OK);
         }
     CHECK(dem_rebuilds(d[0]) >= 3);
@@ -167,6 +172,12 @@ static void test_team_invariance(void)
     CHECK(all == 6000 && full == 6000);
     for (int e = 0; e < 3; e++)
         dem_free(d[e]);
+}
+
+static void test_team_invariance(void)
+{
+    team_invariance(2);
+    team_invariance(3);
 }
 
 static void test_oversubscribed(void)
