@@ -22,15 +22,21 @@
  * How many threads run a call: the block count of the engine is fixed,
  * the threads sharing the blocks are not. The team keeps a running mean
  * of the wall time per step for m = 1 and m = n (an exponential mean,
- * weight TEAM_EMA of the newest call) and runs the faster. The other is
- * timed again on TEAM_TRY_STEPS steps (a call cut short: a slow choice
- * must not cost a whole call) once the calls since its last try took
- * TEAM_TRY_EVERY times what the try is expected to cost, so trying costs
- * at most 1 % of the run, however slow the other choice is. Two threads
- * of a small charge (a barrier costs more than a stage) and two threads
- * beside a busy process (every barrier waits for a preempted partner)
- * thus fall back to one thread within a few calls of dem_step, and take
- * the second again when it pays.
+ * weight TEAM_EMA of the newest call) and runs the faster. It starts on
+ * one thread, which is never slow (two blocks on one thread cost about
+ * one block: dem.c), and tries m = n on TEAM_TRY_STEPS steps (a call cut
+ * short: a slow choice must not cost a whole call) once the calls so far
+ * took TEAM_TRY_EVERY times what that try is expected to cost: the steps
+ * on one thread plus TEAM_WAKE_S for waking a helper (0.7-4 ms beside a
+ * busy loop on this project's 2-core machine, docs/validation.md); from
+ * then on the slower choice is retried once the calls since its last try
+ * took TEAM_TRY_EVERY times its measured cost. So trying costs at most
+ * about 1 % of the run, however slow the other choice is, and a job too
+ * short to pay for a try runs on one thread. Two threads of a small
+ * charge (a barrier costs more than a stage) and two threads beside a
+ * busy process (every barrier waits for a preempted partner) thus stay
+ * on one thread after one try, and a large charge takes the second
+ * thread when it pays. Starting the helpers is not timed.
  */
 #define _GNU_SOURCE
 #include "dem_team.h"
@@ -48,7 +54,8 @@
 #define TEAM_EMA          0.5
 #define TEAM_TRY_EVERY    100 /* a try costs at most 1 % of the run */
 #define TEAM_IDLE_SAMPLES 5
-#define TEAM_TRY_STEPS    8 /* steps of a call that times the other m */
+#define TEAM_TRY_STEPS    8    /* steps of a call that times the other m */
+#define TEAM_WAKE_S       1e-3 /* s: waking a helper beside a busy process */
 
 /* A generation counter a thread can wait on (spin, yield, sleep). */
 struct team_sig {
@@ -243,10 +250,19 @@ int dem_team_pick(struct dem_team *t, long *nsteps)
         return 1;
     if (t->forced > 0)
         return t->forced;
-    if (t->cost[1] == 0.0 || t->cost[0] == 0.0) {
+    if (t->cost[0] == 0.0)
+        return 1; /* one thread first: never slow */
+    if (t->cost[1] == 0.0) {
+        /* the first try of m = n, once the run has taken 100 times what
+         * it is expected to cost (TEAM_TRY_STEPS steps on one thread and
+         * a helper's wake-up) */
+        if (t->since <
+            TEAM_TRY_EVERY * (TEAM_TRY_STEPS * t->cost[0] + TEAM_WAKE_S))
+            return 1;
+        t->since = 0.0;
         if (*nsteps > TEAM_TRY_STEPS)
             *nsteps = TEAM_TRY_STEPS;
-        return t->cost[1] == 0.0 ? t->n : 1;
+        return t->n;
     }
     fast = t->cost[1] < t->cost[0];
     slow = !fast;
@@ -262,11 +278,12 @@ int dem_team_pick(struct dem_team *t, long *nsteps)
 void dem_team_run(struct dem_team *t, int m, long nsteps, dem_team_fn fn,
                   void *ctx)
 {
-    double t0 = team_now(), per;
+    double t0, per;
     int k;
 
     if (m > 1)
         team_spawn(t);
+    t0 = team_now(); /* a helper's start is not a cost of m */
     if (m > t->spawned)
         m = t->spawned > 0 ? t->spawned : 1;
     if (m < 1)
