@@ -157,12 +157,16 @@ static void team_sig_bump(struct team_sig *s)
     }
 }
 
+/* m is read once, before arriving: the caller resets t->m once the
+ * closing barrier is complete, which may be before an earlier arriver
+ * would read it again (it would then count itself last, and bump twice). */
 void dem_team_sync(struct dem_team *t)
 {
-    if (t->m < 2)
+    const int m = t->m;
+    if (m < 2)
         return;
     unsigned g = atomic_load(&t->bar.gen);
-    if (atomic_fetch_add(&t->arrived, 1) == t->m - 1) {
+    if (atomic_fetch_add(&t->arrived, 1) == m - 1) {
         atomic_store(&t->arrived, 0);
         team_sig_bump(&t->bar);
     } else {
