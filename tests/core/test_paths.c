@@ -7,7 +7,8 @@
  * stepped by
  *   A: one thread, media in their original order (the reference),
  *   B: one thread, media renumbered in cell order at every list rebuild,
- *   C: two threads (partner forces gathered through the per-block share lists).
+ *   C: two threads (partner forces gathered through the per-block share
+ *      lists).
  * B and C sum forces in a different order, so they may differ from A by
  * rounding only. Across several list rebuilds (each renumbering media and
  * moving springs between rows, with a sign change when a pair's ends swap)
