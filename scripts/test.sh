@@ -52,13 +52,15 @@ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 cmake --build build-fuzz -j "$JOBS" --target fuzz_targets
 ctest --test-dir build-fuzz --output-on-failure -j "$JOBS" -L '^fuzz$'
 
-# Issue 10. ThreadSanitizer: the daemon and the store's unit test built
-# with -fsanitize=thread, and the server tests labelled tsan (concurrency,
-# every thread at once with cancels and a shutdown, two daemons on one
-# file, connection limits); any report fails. Budget: ~6 min on 2 cores.
+# Issue 10. ThreadSanitizer: the daemon, the store's unit test and the DEM
+# worker team's test built with -fsanitize=thread, and the tests labelled
+# tsan (concurrency, every thread at once with cancels and a shutdown, two
+# daemons on one file, connection limits, the diagnosis report worker, the
+# team's barriers on both pair-law paths); any report fails. Budget: ~7 min
+# on 2 cores.
 echo "== ThreadSanitizer build and the threaded server tests" >&2
 cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DMS_SANITIZE=thread >/dev/null
 cmake --build build-tsan -j "$JOBS" --target millsimd test_server_store \
-  test_server_conn_limit
+  test_server_conn_limit test_threads
 ctest --test-dir build-tsan --output-on-failure -j "$JOBS" -L '^tsan$'

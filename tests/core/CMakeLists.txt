@@ -55,3 +55,12 @@ foreach(t test_contact test_energy test_paths test_collisions test_threads)
 endforeach()
 set_tests_properties(core.test_paths.scalar core.test_collisions.scalar
                      PROPERTIES RUN_SERIAL TRUE)
+# The worker team's barriers and spans under ThreadSanitizer (scripts/
+# test.sh's TSan stage, ctest -L tsan): 9 s on each path there. A race in
+# dem_team_sync was found this way that no server test reached.
+if(MS_SANITIZE MATCHES "thread")
+  set_property(TEST core.test_threads core.test_threads.scalar
+               APPEND PROPERTY LABELS tsan)
+  set_tests_properties(core.test_threads core.test_threads.scalar PROPERTIES
+                       ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1 second_deadlock_stack=1")
+endif()
