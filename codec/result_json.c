@@ -103,7 +103,7 @@ json_t *codec_result_to_json(const struct ms_result *r)
         " s:o,"
         " s:{s:o, s:o, s:o, s:o, s:o, s:o},"
         " s:o, s:i,"
-        " s:{s:o, s:I, s:o, s:i}}",
+        " s:{s:o, s:I, s:o, s:i, s:s?}}",
         "media_count", (json_int_t)r->media_count, "timestep_s",
         num(r->timestep_s), "collision_frequency_hz",
         num(r->collision_frequency_hz),
@@ -138,7 +138,9 @@ json_t *codec_result_to_json(const struct ms_result *r)
         "performance", "wall_s", num(r->performance.wall_s), "steps",
         (json_int_t)r->performance.steps, "particle_steps_per_s",
         num(r->performance.particle_steps_per_s), "threads",
-        r->performance.threads);
+        r->performance.threads, "simd",
+        r->performance.simd > MS_SIMD_AUTO ? ms_simd_name(r->performance.simd)
+                                           : NULL);
     if (o != NULL && json_object_set_new(o, "warnings", warnings_to_json(r))) {
         json_decref(o);
         return NULL;
@@ -336,6 +338,16 @@ int codec_result_from_json(const json_t *obj, struct ms_result *out)
     if (n < 0 || n > INT32_MAX)
         bad = 1;
     r.performance.threads = (int)n;
+    {
+        /* absent or null in results stored before it was written */
+        const json_t *sj = pf ? json_object_get(pf, "simd") : NULL;
+        int path = json_is_string(sj) ? ms_simd_from_name(json_string_value(sj))
+                                      : MS_SIMD_AUTO;
+        if (sj != NULL && !json_is_null(sj) &&
+            (path <= MS_SIMD_AUTO || !json_is_string(sj)))
+            bad = 1;
+        r.performance.simd = path > MS_SIMD_AUTO ? path : MS_SIMD_AUTO;
+    }
     bad |= get_warnings(obj, &r) < 0;
 
     if (bad)

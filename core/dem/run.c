@@ -478,6 +478,13 @@ int ms_simd_from_name(const char *name)
     return dem_simd_from_name(name);
 }
 
+const char *ms_simd_name(int simd)
+{
+    static const char *const names[] = {"auto", "scalar", "avx2"};
+
+    return simd >= 0 && simd < 3 ? names[simd] : NULL;
+}
+
 ms_err ms_run(const struct ms_setup *su, const struct ms_run_opts *opts,
               struct ms_result *out, char *msg, size_t msglen)
 {

@@ -419,6 +419,8 @@ enum ms_simd { MS_SIMD_AUTO = 0, MS_SIMD_SCALAR = 1, MS_SIMD_AVX2 = 2 };
 
 /* The path called name ("auto", "scalar" or "avx2"), or -1. */
 int ms_simd_from_name(const char *name);
+/* The name of path simd ("auto", "scalar" or "avx2"), or NULL. */
+const char *ms_simd_name(int simd);
 
 /* 1 if a run asking for path simd (MS_SIMD_SCALAR or MS_SIMD_AVX2) gets
  * it on this machine, else 0 (AVX2: the CPU and the build have it). */
