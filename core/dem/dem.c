@@ -146,6 +146,8 @@ void dem_free(struct dem *d)
     free(d->mlist);
     free(d->mnear);
     free(d->mpl);
+    free(d->msr);
+    free(d->mband);
     free(d->mnn);
     free(d->mref);
     free(d->pairs_tmp);

@@ -113,6 +113,8 @@ struct dem {
     int *mnear, *mnn; /* mesh: near lists (dem_mesh_near.c), stale if < 0 */
     double *mref;     /* mesh: where each near list was taken */
     double *mpl;      /* mesh: each near-list entry's plane n, off (4 each) */
+    double *msr;      /* mesh: each near-list entry's plane offset at mref */
+    double *mband;    /* mesh: each near list's reference normal, spread (4) */
     long mncap;
 
     int *nstart; /* n + 1 */
@@ -234,6 +236,12 @@ MS_MUST_CHECK ms_err dem_mesh_near_reset(struct dem *d);
 /* Relative slack on the near cut against rounding: a superset is harmless
  * (the step rejects what it cannot touch), a missing triangle is not. */
 #define MESH_NEAR_SLACK 1e-9
+
+/* The plane band of medium i's near list at the medium's position
+ * (dem_mesh_near.c): every entry whose plane offset at mref, d->msr[e],
+ * lies outside (*lo, *hi) fails a step's plane test there. 0 (no band:
+ * test every entry) when the position is not finite. */
+int dem_mesh_near_band(const struct dem *d, int i, double *lo, double *hi);
 
 /* Take medium i's near list afresh from its candidates (dem_mesh_near.c):
  * its length, *cand pointing at it. */

@@ -174,10 +174,12 @@ static int smooth_hit(const struct mtri *t, const double p[3], double r,
  * lid's fan, every fan triangle is within r). A triangle of a smooth
  * patch (t->smooth) is searched within r + its bulge and then measured
  * to the smooth surface (smooth_hit). pl: the entries' planes (n, off;
- * dem_mesh_near.c), or NULL. */
+ * dem_mesh_near.c), or NULL; sr: with pl, the entries' plane offsets at
+ * the list's position, an entry with one outside the band (lo, hi)
+ * failing the plane test (dem_mesh_near_band), or NULL. */
 static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
-                     const double *pl, const double p[3], double r,
-                     struct hit *h)
+                     const double *pl, const double *sr, const double band[2],
+                     const double p[3], double r, struct hit *h)
 {
     int nh = 0;
     const double r2 = r * r;
@@ -187,6 +189,8 @@ static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
      * numbers) */
     const double lim_max = r + g->bulge_max;
     for (int e = 0; e < ncand; e++) {
+        if (sr && (sr[e] <= band[0] || sr[e] >= band[1]))
+            continue; /* beyond lim (dem_mesh_near.c) */
         if (pl) {
             double s = vdot(&pl[4 * e], p) - pl[4 * e + 3];
             if (s <= -lim_max || s >= lim_max)
@@ -580,7 +584,12 @@ void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
     const int c0 = d->mstart[i];
     const double *pl =
         nc > 0 && cand == &d->mnear[c0] ? &d->mpl[4 * (size_t)c0] : NULL;
-    int nh = nc > 0 ? find_hits(g, cand, nc, pl, &d->xj[3 * i], d->r, h) : 0;
+    double band[2];
+    const double *sr =
+        pl && dem_mesh_near_band(d, i, &band[0], &band[1]) ? &d->msr[c0] : NULL;
+    int nh = nc > 0
+                 ? find_hits(g, cand, nc, pl, sr, band, &d->xj[3 * i], d->r, h)
+                 : 0;
     if (!g->per_triangle && nh > 1)
         nh = merge_hits(g, h, nh, d->r);
     int taken[MSLOT] = {0};

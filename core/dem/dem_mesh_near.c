@@ -31,7 +31,25 @@
  * (on a fine mesh the records are tens of MB, and a near list's are scattered
  * over them); mnn[i] < 0 marks it stale.
  * Medium i's list is written only by the worker that owns i.
+ *
+ * The plane band (why a step reads one number for most entries). A
+ * step's first test rejects an entry whose plane is lim = r + the mesh's
+ * largest bulge or farther from the medium (find_hits, dem_mesh.c); on a
+ * fine wall that is nearly all of them (a 10 mm medium at the side of a
+ * 4096-segment jar: ~47 entries, of which one or two pass). Each entry's
+ * plane offset at the list's position, s_e = n_e . xref - off_e, is kept
+ * in msr beside it, and per list a reference normal n0 (the entry of
+ * largest s) and the spread W = max |n_e - n0|. At p = xref + D the offset
+ * is exactly s_e + n0 . D + (n_e - n0) . D, and |(n_e - n0) . D| <= W |D|
+ * (Cauchy-Schwarz). So with u = n0 . D and w = W |D| + a slack far above
+ * rounding, an entry with s_e >= lim - u + w is at lim or beyond, one
+ * with s_e <= -lim - u - w at -lim or below: the plane test rejects both,
+ * on one comparison of one number, and the entries between go through
+ * the same tests as before, in list order (the same hits in the same
+ * order: the same bits). A medium moving along a fine wall barely changes
+ * u, so the band stays narrow: about a fifth of the list.
  */
+#include <math.h>
 #include <stdlib.h>
 
 #include "dem_int.h"
@@ -54,11 +72,46 @@ ms_err dem_mesh_near_reset(struct dem *d)
         if (!pl)
             return MS_ENOMEM;
         d->mpl = pl;
+        double *sr = realloc(d->msr, (size_t)d->mcap * sizeof *sr);
+        if (!sr)
+            return MS_ENOMEM;
+        d->msr = sr;
         d->mncap = d->mcap;
+    }
+    if (!d->mband) {
+        d->mband = malloc(4 * (size_t)d->n * sizeof *d->mband);
+        if (!d->mband)
+            return MS_ENOMEM;
     }
     for (int i = 0; i < d->n; i++)
         d->mnn[i] = -1;
     return MS_OK;
+}
+
+/* Medium i's plane band (above) for its near list of nn entries just
+ * taken at mref: the offsets, the reference normal and the spread. */
+static void band_build(struct dem *d, int i, int nn)
+{
+    const int c0 = d->mstart[i];
+    const double *ref = &d->mref[3 * i];
+    const double *pl = &d->mpl[4 * (size_t)c0];
+    double *sr = &d->msr[c0];
+    double *nb = &d->mband[4 * (size_t)i];
+    int top = 0;
+    for (int e = 0; e < nn; e++) {
+        sr[e] = vdot(&pl[4 * e], ref) - pl[4 * e + 3];
+        if (sr[e] > sr[top])
+            top = e;
+    }
+    double spread = 0.0;
+    for (int k = 0; k < 3; k++)
+        nb[k] = nn > 0 ? pl[4 * top + k] : 0.0;
+    for (int e = 0; e < nn; e++) {
+        const double *n = &pl[4 * e];
+        const double a = n[0] - nb[0], b = n[1] - nb[1], c = n[2] - nb[2];
+        spread = fmax(spread, a * a + b * b + c * c);
+    }
+    nb[3] = sqrt(spread) * (1.0 + 1e-12);
 }
 
 int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
@@ -91,7 +144,28 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
     }
     for (int k = 0; k < 3; k++)
         ref[k] = p[k];
+    band_build(d, i, nn);
     d->mnn[i] = nn;
     *cand = &d->mnear[c0];
     return nn;
+}
+
+/* Slack of the band's bounds, times r: far above the rounding of the
+ * plane offsets (ulps of the jar's coordinates, ~1e-17 m in a 0.1 m jar),
+ * far below anything that would keep entries in the band. */
+#define BAND_SLACK 1e-7
+
+int dem_mesh_near_band(const struct dem *d, int i, double *lo, double *hi)
+{
+    const double *p = &d->xj[3 * i], *ref = &d->mref[3 * i];
+    const double *nb = &d->mband[4 * (size_t)i];
+    const double dx[3] = {p[0] - ref[0], p[1] - ref[1], p[2] - ref[2]};
+    const double dist = sqrt(vdot(dx, dx)), u = vdot(nb, dx);
+    if (!isfinite(dist + u))
+        return 0;
+    const double lim = d->r + d->p.geom.mesh->bulge_max;
+    const double w = nb[3] * dist + BAND_SLACK * d->r;
+    *hi = lim - u + w;
+    *lo = -lim - u - w;
+    return 1;
 }

@@ -74,6 +74,8 @@ static void free_one(struct dem *d)
     free(d->mlist);
     free(d->mnear);
     free(d->mpl);
+    free(d->msr);
+    free(d->mband);
     free(d->mnn);
     free(d->mref);
     free(d);
@@ -135,6 +137,7 @@ static void test_near_lists(void)
 
     long missing = 0, unordered = 0, near_sum = 0, cand_sum = 0, hits = 0;
     long refreshes = 0, calls = 0, folded = 0, outside = 0, centre_sum = 0;
+    long banded = 0, skipped = 0, wrong = 0;
     const double half = 0.5 * d->skin, stride = d->skin / 40.0;
     for (int i = 0; i < N; i++) {
         double *p = &d->xj[3 * i];
@@ -171,6 +174,24 @@ static void test_near_lists(void)
             }
             if (i % 4 == 3)
                 centre_sum += nn;
+            /* the plane band: an entry it leaves out fails the step's
+             * plane test here (find_hits in core/dem/dem_mesh.c) */
+            double lo, hi;
+            if (nn > 0 && cand == &d->mnear[c0] &&
+                dem_mesh_near_band(d, i, &lo, &hi)) {
+                const double lim = r + g->bulge_max;
+                for (int k = 0; k < nn; k++) {
+                    const double *pk = &d->mpl[4 * (c0 + k)];
+                    const double sp = vdot(pk, p) - pk[3];
+                    const double sr = d->msr[c0 + k];
+                    if (sr > lo && sr < hi) {
+                        banded++;
+                        continue;
+                    }
+                    skipped++;
+                    wrong += sp > -lim && sp < lim;
+                }
+            }
             /* every triangle of the mesh within r is in it, itself or as
              * its plane patch */
             for (int t = 0; t < g->nt; t++) {
@@ -212,6 +233,11 @@ static void test_near_lists(void)
            "at the lid's centre the near list holds %.1f entries on "
            "average\n",
            folded, outside, (double)centre_sum / (calls / 4));
+    printf("  the plane band tested %ld near-list entries and skipped %ld, "
+           "%ld of them wrongly (within the plane test's reach)\n",
+           banded, skipped, wrong);
+    CHECK(wrong == 0);
+    CHECK(skipped > banded);   /* it does skip most of them */
     CHECK(hits > 1000);        /* the walks did touch the walls */
     CHECK(folded > calls / 8); /* the lids' media fold their fan */
     CHECK(outside == 0);
