@@ -237,6 +237,15 @@ MS_MUST_CHECK ms_err dem_mesh_near_reset(struct dem *d);
  * (the step rejects what it cannot touch), a missing triangle is not. */
 #define MESH_NEAR_SLACK 1e-9
 
+/* The most entries a plane band passes on to the step's tests (more:
+ * the whole list is tested, dem_mesh.c band_select). */
+#define MESH_BAND_CAP 64
+
+/* A near list this long or longer has a plane band: a shorter one is
+ * tested whole (the band's setup and bounds would cost more than the
+ * plane tests they save: a coarse mesh's lists hold a few entries). */
+#define MESH_BAND_MIN 12
+
 /* The plane band of medium i's near list at the medium's position
  * (dem_mesh_near.c): every entry whose plane offset at mref, d->msr[e],
  * lies outside (*lo, *hi) fails a step's plane test there. 0 (no band:

@@ -174,12 +174,10 @@ static int smooth_hit(const struct mtri *t, const double p[3], double r,
  * lid's fan, every fan triangle is within r). A triangle of a smooth
  * patch (t->smooth) is searched within r + its bulge and then measured
  * to the smooth surface (smooth_hit). pl: the entries' planes (n, off;
- * dem_mesh_near.c), or NULL; sr: with pl, the entries' plane offsets at
- * the list's position, an entry with one outside the band (lo, hi)
- * failing the plane test (dem_mesh_near_band), or NULL. */
+ * dem_mesh_near.c), or NULL. */
 static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
-                     const double *pl, const double *sr, const double band[2],
-                     const double p[3], double r, struct hit *h)
+                     const double *pl, const double p[3], double r,
+                     struct hit *h)
 {
     int nh = 0;
     const double r2 = r * r;
@@ -189,8 +187,6 @@ static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
      * numbers) */
     const double lim_max = r + g->bulge_max;
     for (int e = 0; e < ncand; e++) {
-        if (sr && (sr[e] <= band[0] || sr[e] >= band[1]))
-            continue; /* beyond lim (dem_mesh_near.c) */
         if (pl) {
             double s = vdot(&pl[4 * e], p) - pl[4 * e + 3];
             if (s <= -lim_max || s >= lim_max)
@@ -573,6 +569,35 @@ ms_err dem_mesh_candidates(struct dem *d)
     return dem_mesh_near_reset(d); /* the steps' near lists */
 }
 
+/* Of medium i's near list (*cand, *pl; nc entries), the entries within
+ * its plane band (dem_mesh_near.c), copied in list order into bc and
+ * bpl, *cand and *pl pointing at them: their number. Every entry left
+ * out fails find_hits's plane test, so find_hits finds the same hits in
+ * the same order. The whole list when the band holds more than
+ * MESH_BAND_CAP or there is none. */
+static int band_select(const struct dem *d, int i, const int **cand,
+                       const double **pl, int nc, int *bc, double *bpl)
+{
+    double lo, hi;
+    if (!dem_mesh_near_band(d, i, &lo, &hi))
+        return nc;
+    const double *sr = &d->msr[d->mstart[i]];
+    int k = 0;
+    for (int e = 0; e < nc; e++) {
+        if (sr[e] <= lo || sr[e] >= hi)
+            continue;
+        if (k == MESH_BAND_CAP)
+            return nc;
+        bc[k] = (*cand)[e];
+        for (int c = 0; c < 4; c++)
+            bpl[4 * k + c] = (*pl)[4 * e + c];
+        k++;
+    }
+    *cand = bc;
+    *pl = bpl;
+    return k;
+}
+
 void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
                        struct ev_buf *eb, double *uel)
 {
@@ -580,16 +605,15 @@ void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
     struct mslot *sl = &d->msl[MSLOT * i];
     struct hit h[MAXHIT];
     const int *cand;
-    const int nc = dem_mesh_near(d, i, &cand); /* dem_mesh_near.c */
+    int nc = dem_mesh_near(d, i, &cand); /* dem_mesh_near.c */
     const int c0 = d->mstart[i];
     const double *pl =
         nc > 0 && cand == &d->mnear[c0] ? &d->mpl[4 * (size_t)c0] : NULL;
-    double band[2];
-    const double *sr =
-        pl && dem_mesh_near_band(d, i, &band[0], &band[1]) ? &d->msr[c0] : NULL;
-    int nh = nc > 0
-                 ? find_hits(g, cand, nc, pl, sr, band, &d->xj[3 * i], d->r, h)
-                 : 0;
+    int bc[MESH_BAND_CAP];
+    double bpl[4 * MESH_BAND_CAP];
+    if (pl && nc >= MESH_BAND_MIN)
+        nc = band_select(d, i, &cand, &pl, nc, bc, bpl);
+    int nh = nc > 0 ? find_hits(g, cand, nc, pl, &d->xj[3 * i], d->r, h) : 0;
     if (!g->per_triangle && nh > 1)
         nh = merge_hits(g, h, nh, d->r);
     int taken[MSLOT] = {0};

@@ -144,7 +144,8 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
     }
     for (int k = 0; k < 3; k++)
         ref[k] = p[k];
-    band_build(d, i, nn);
+    if (nn >= MESH_BAND_MIN)
+        band_build(d, i, nn);
     d->mnn[i] = nn;
     *cand = &d->mnear[c0];
     return nn;

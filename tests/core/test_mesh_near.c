@@ -177,7 +177,7 @@ static void test_near_lists(void)
             /* the plane band: an entry it leaves out fails the step's
              * plane test here (find_hits in core/dem/dem_mesh.c) */
             double lo, hi;
-            if (nn > 0 && cand == &d->mnear[c0] &&
+            if (nn >= MESH_BAND_MIN && cand == &d->mnear[c0] &&
                 dem_mesh_near_band(d, i, &lo, &hi)) {
                 const double lim = r + g->bulge_max;
                 for (int k = 0; k < nn; k++) {
