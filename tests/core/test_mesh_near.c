@@ -233,11 +233,48 @@ static void test_near_lists(void)
            "at the lid's centre the near list holds %.1f entries on "
            "average\n",
            folded, outside, (double)centre_sum / (calls / 4));
-    printf("  the plane band tested %ld near-list entries and skipped %ld, "
-           "%ld of them wrongly (within the plane test's reach)\n",
-           banded, skipped, wrong);
+    /* media rolling along the side wall, 1e-5 r into it (a contact's overlap):
+     * the case the band is for (a step's motion is along the wall, so u stays
+     * small) */
+    long rb = 0, rs = 0;
+    for (int i = 0; i < N; i++) {
+        const double t = 2.0 * MS_PI * i / N, rho = a - 0.99999 * r;
+        d->xj[3 * i] = rho * cos(t);
+        d->xj[3 * i + 1] = rho * sin(t);
+        d->xj[3 * i + 2] = hz * (0.8 * uniform() - 0.4);
+    }
+    CHECK(dem_mesh_candidates(d) == MS_OK);
+    for (int i = 0; i < N; i++) {
+        double *p = &d->xj[3 * i];
+        const double t = 2.0 * MS_PI * i / N, ds = d->skin / 400.0;
+        for (int st = 0; st < 100; st++) {
+            p[0] -= ds * sin(t);
+            p[1] += ds * cos(t);
+            const int *cand;
+            int nn = dem_mesh_near(d, i, &cand), c0 = d->mstart[i];
+            double lo, hi;
+            if (nn < MESH_BAND_MIN || cand != &d->mnear[c0] ||
+                !dem_mesh_near_band(d, i, &lo, &hi))
+                continue;
+            for (int k = 0; k < nn; k++) {
+                const double *pk = &d->mpl[4 * (c0 + k)];
+                const double sp = vdot(pk, p) - pk[3];
+                const double sr = d->msr[c0 + k];
+                const int out = sr <= lo || sr >= hi;
+                rb += !out;
+                rs += out;
+                wrong += out && sp > -r - g->bulge_max && sp < r + g->bulge_max;
+            }
+        }
+    }
+    printf("  the plane band: on random walks it passed %ld near-list "
+           "entries and left out %ld; rolling along the side wall it passed "
+           "%ld and left out %ld; %ld left out wrongly (within the plane "
+           "test's reach)\n",
+           banded, skipped, rb, rs, wrong);
     CHECK(wrong == 0);
-    CHECK(skipped > banded);   /* it does skip most of them */
+    CHECK(rb > 0);             /* rolling, the facets it touches are tested */
+    CHECK(rs > rb);            /* and most of the list is left out */
     CHECK(hits > 1000);        /* the walks did touch the walls */
     CHECK(folded > calls / 8); /* the lids' media fold their fan */
     CHECK(outside == 0);
