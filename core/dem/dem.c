@@ -147,6 +147,7 @@ void dem_free(struct dem *d)
     free(d->mnear);
     free(d->mpl);
     free(d->msr);
+    free(d->mlb);
     free(d->mband);
     free(d->mnn);
     free(d->mref);

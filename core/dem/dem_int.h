@@ -115,6 +115,8 @@ struct dem {
     double *mpl;      /* mesh: each near-list entry's plane n, off (4 each) */
     double *msr;      /* mesh: each near-list entry's plane offset at mref */
     double *mband;    /* mesh: each near list's reference normal, spread (4) */
+    double *mlb;      /* mesh: a lower bound of each candidate's distance
+                         from mref (dem_mesh_near.c), beside mlist */
     long mncap;
 
     int *nstart; /* n + 1 */

@@ -380,6 +380,10 @@ static ms_err mlist_room(struct dem *d, long nm)
     if (!nl)
         return MS_ENOMEM;
     d->mlist = nl;
+    double *lb = realloc(d->mlb, (size_t)cap * sizeof *lb);
+    if (!lb)
+        return MS_ENOMEM;
+    d->mlb = lb;
     d->mcap = cap;
     return MS_OK;
 }
@@ -471,7 +475,7 @@ struct nearest {
  * nb->d2 < dist^2 it is the nearest of all the triangles tested, the
  * first of equals in list order: the one mesh_grid_gap finds. */
 static int cand_within(const struct mtri *t, const double p[3], double dist,
-                       struct nearest *nb)
+                       struct nearest *nb, double *e2_out)
 {
     double s;
     if (!mtri_bounds_pass(t, p, dist, &s))
@@ -486,6 +490,7 @@ static int cand_within(const struct mtri *t, const double p[3], double dist,
         nb->s = s;
         nb->face = region == MT_FACE;
     }
+    *e2_out = e2;
     return e2 < dist * dist;
 }
 
@@ -534,10 +539,12 @@ ms_err dem_mesh_candidates(struct dem *d)
         const long m0 = nm;
         struct nearest nb = {cut * cut, 0.0, 0};
         for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
-            if (!cand_within(&g->t[g->clist[e]], p, cut, &nb))
+            double e2;
+            if (!cand_within(&g->t[g->clist[e]], p, cut, &nb, &e2))
                 continue;
             if (mlist_room(d, nm) != MS_OK)
                 return MS_ENOMEM;
+            d->mlb[nm] = sqrt(e2); /* its distance (dem_mesh_near.c) */
             d->mlist[nm++] = g->clist[e];
         }
         out |= !out && mesh_escaped(g, p, &nb, cut, d->r);
@@ -555,10 +562,13 @@ ms_err dem_mesh_candidates(struct dem *d)
             int a = 0;
             while (a < nf && (tp < 0 || pid[a] != tp))
                 a++;
-            if (a == nf)
+            if (a == nf) {
+                d->mlb[w] = d->mlb[e];
                 d->mlist[w++] = d->mlist[e];
-            else if (!done[a]++)
+            } else if (!done[a]++) {
+                d->mlb[w] = 0.0; /* a patch: measured at every refresh */
                 d->mlist[w++] = -1 - tp;
+            }
         }
         nm = w;
     }

@@ -55,6 +55,51 @@
 #include "dem_int.h"
 #include "meshgrid.h"
 
+/* Slack of the band's bounds, times r: far above the rounding of the
+ * plane offsets (ulps of the jar's coordinates, ~1e-17 m in a 0.1 m jar),
+ * far below anything that would keep entries in the band. */
+#define BAND_SLACK 1e-7
+
+/* The same for the candidates' distance bounds (mlb): a candidate is left
+ * out of a refresh only when its bound exceeds the cut by this fraction,
+ * far above the rounding of distances and of the bounds' decrements. */
+#define LB_SLACK 1e-7
+
+/* mtri_within (meshgrid.h: the same bounds, the same expressions, so the
+ * same verdict) that also leaves in *lb a lower bound of the distance from
+ * p to t: the bound that rejected it (the plane's distance, the distance
+ * beyond an edge line, or the two by Pythagoras), else the closest
+ * point's distance, each less a relative 1e-12 against rounding. */
+static int mtri_within_lb(const struct mtri *t, const double p[3], double dist,
+                          double *lb)
+{
+    const double lo = 1.0 - 1e-12;
+    double s = vdot(t->n, p) - t->off, em = 0.0;
+    if (s <= -dist || s >= dist) {
+        *lb = fabs(s) * lo;
+        return 0;
+    }
+    for (int k = 0; k < 3; k++) {
+        double e = vdot(t->m[k], p) - t->eo[k];
+        if (e >= dist) {
+            *lb = e * lo;
+            return 0;
+        }
+        em = e > em ? e : em;
+    }
+    if (!(s * s + em * em <= dist * dist * (1.0 + 1e-9))) {
+        *lb = sqrt(s * s + em * em) * lo;
+        return 0;
+    }
+    double q[3], dx[3];
+    mtri_closest(t, p, q);
+    for (int k = 0; k < 3; k++)
+        dx[k] = q[k] - p[k];
+    const double e2 = vdot(dx, dx);
+    *lb = sqrt(e2) * lo;
+    return e2 < dist * dist;
+}
+
 ms_err dem_mesh_near_reset(struct dem *d)
 {
     if (!d->mnn) {
@@ -83,8 +128,11 @@ ms_err dem_mesh_near_reset(struct dem *d)
         if (!d->mband)
             return MS_ENOMEM;
     }
-    for (int i = 0; i < d->n; i++)
+    for (int i = 0; i < d->n; i++) {
         d->mnn[i] = -1;
+        for (int k = 0; k < 3; k++) /* mlb's position: the rebuild's */
+            d->mref[3 * i + k] = d->xj[3 * i + k];
+    }
     return MS_OK;
 }
 
@@ -123,15 +171,27 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
     const struct mesh_grid *g = d->p.geom.mesh;
     const double h = d->mcut - 0.5 * d->skin;
     const double cut = (h + half) * (1.0 + MESH_NEAR_SLACK);
+    /* how far the medium has come since mlb's bounds were taken (at mref:
+     * the last refresh, or the rebuild) */
+    const double dr[3] = {p[0] - ref[0], p[1] - ref[1], p[2] - ref[2]};
+    const double moved = sqrt(vdot(dr, dr)) * (1.0 + 1e-12);
+    const double skip = cut * (1.0 + LB_SLACK);
+    const int lb_ok = isfinite(moved);
     int nn = 0;
     for (int e = c0; e < c0 + nc; e++) {
+        double *lb = &d->mlb[e];
+        if (lb_ok && *lb - moved > skip) {
+            *lb -= moved; /* still farther than cut: still a bound */
+            continue;
+        }
         const int x = d->mlist[e];
         const struct mtri *t = &g->t[x < 0 ? -1 - x : x];
         if (x < 0) { /* a plane patch (dem_mesh.c): its plane's distance */
             double s = vdot(t->n, p) - t->off;
+            *lb = 0.0;
             if (!(s > -cut && s < cut))
                 continue;
-        } else if (!mtri_within(t, p, cut)) {
+        } else if (!mtri_within_lb(t, p, cut, lb)) {
             continue;
         }
         /* the plane beside the index: a step's first test reads these
@@ -150,11 +210,6 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
     *cand = &d->mnear[c0];
     return nn;
 }
-
-/* Slack of the band's bounds, times r: far above the rounding of the
- * plane offsets (ulps of the jar's coordinates, ~1e-17 m in a 0.1 m jar),
- * far below anything that would keep entries in the band. */
-#define BAND_SLACK 1e-7
 
 int dem_mesh_near_band(const struct dem *d, int i, double *lo, double *hi)
 {

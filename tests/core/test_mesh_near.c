@@ -75,6 +75,7 @@ static void free_one(struct dem *d)
     free(d->mnear);
     free(d->mpl);
     free(d->msr);
+    free(d->mlb);
     free(d->mband);
     free(d->mnn);
     free(d->mref);
@@ -137,7 +138,7 @@ static void test_near_lists(void)
 
     long missing = 0, unordered = 0, near_sum = 0, cand_sum = 0, hits = 0;
     long refreshes = 0, calls = 0, folded = 0, outside = 0, centre_sum = 0;
-    long banded = 0, skipped = 0, wrong = 0;
+    long banded = 0, skipped = 0, wrong = 0, relisted = 0, relist_bad = 0;
     const double half = 0.5 * d->skin, stride = d->skin / 40.0;
     for (int i = 0; i < N; i++) {
         double *p = &d->xj[3 * i];
@@ -155,8 +156,26 @@ static void test_near_lists(void)
             const int *cand;
             int nn = dem_mesh_near(d, i, &cand);
             calls++;
-            if (memcmp(prev, &d->mref[3 * i], sizeof prev) != 0)
+            if (memcmp(prev, &d->mref[3 * i], sizeof prev) != 0) {
                 refreshes++;
+                /* a refresh that skipped candidates by their distance
+                 * bounds (mlb) took the list a full pass would take */
+                const int b0 = d->mstart[i], b1 = d->mstart[i + 1];
+                const double cut =
+                    (d->mcut - 0.5 * d->skin + 0.5 * MESH_NEAR_SKIN * d->skin) *
+                    (1.0 + MESH_NEAR_SLACK);
+                int k = 0, same = nn <= b1 - b0 ? 1 : 0;
+                for (int e = b0; e < b1 && same && b1 - b0 > MESH_NEAR_MIN;
+                     e++) {
+                    const int x = d->mlist[e];
+                    const struct mtri *u = &g->t[x < 0 ? -1 - x : x];
+                    const double sp = vdot(u->n, p) - u->off;
+                    if (x < 0 ? sp > -cut && sp < cut : mtri_within(u, p, cut))
+                        same = k < nn && cand[k++] == x;
+                }
+                relisted += same && (b1 - b0 <= MESH_NEAR_MIN || k == nn);
+                relist_bad += !(same && (b1 - b0 <= MESH_NEAR_MIN || k == nn));
+            }
             memcpy(prev, &d->mref[3 * i], sizeof prev);
             int c0 = d->mstart[i], nc = d->mstart[i + 1] - c0;
             if (i % 4 == 0) { /* the side wall: the fine direction */
@@ -272,6 +291,9 @@ static void test_near_lists(void)
            "%ld and left out %ld; %ld left out wrongly (within the plane "
            "test's reach)\n",
            banded, skipped, rb, rs, wrong);
+    printf("  %ld refreshed near lists equal a full pass's, %ld do not\n",
+           relisted, relist_bad);
+    CHECK(relist_bad == 0);
     CHECK(wrong == 0);
     CHECK(rb > 0);             /* rolling, the facets it touches are tested */
     CHECK(rs > rb);            /* and most of the list is left out */
