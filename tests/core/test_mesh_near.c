@@ -82,6 +82,81 @@ static void free_one(struct dem *d)
     free(d);
 }
 
+/* Is medium i's near list (cand, nn entries), just refreshed at its
+ * position, the one a full pass over its candidates takes
+ * (core/dem/dem_mesh_near.c: the same cut, the same tests)? */
+static int relist_ok(const struct dem *d, int i, const int *cand, int nn)
+{
+    const struct mesh_grid *g = d->p.geom.mesh;
+    const double *p = &d->xj[3 * i];
+    const int b0 = d->mstart[i], b1 = d->mstart[i + 1];
+    if (b1 - b0 <= MESH_NEAR_MIN)
+        return 1; /* no near list: the candidates themselves */
+    const double cut =
+        (d->mcut - 0.5 * d->skin + 0.5 * MESH_NEAR_SKIN * d->skin) *
+        (1.0 + MESH_NEAR_SLACK);
+    int k = 0;
+    for (int e = b0; e < b1; e++) {
+        const int x = d->mlist[e];
+        const struct mtri *u = &g->t[x < 0 ? -1 - x : x];
+        const double sp = vdot(u->n, p) - u->off;
+        if (x < 0 ? sp > -cut && sp < cut : mtri_within(u, p, cut))
+            if (k >= nn || cand[k++] != x)
+                return 0;
+    }
+    return k == nn;
+}
+
+/* Medium i's plane band at its position, against the plane test it stands
+ * for: cnt[0] += the entries it passes, cnt[1] += those it leaves out,
+ * cnt[2] += those left out though within the plane test's reach. */
+static void band_count(const struct dem *d, int i, const int *cand, int nn,
+                       long cnt[3])
+{
+    const int c0 = d->mstart[i];
+    const double *p = &d->xj[3 * i];
+    const double lim = d->r + d->p.geom.mesh->bulge_max;
+    double lo, hi;
+    if (nn < MESH_BAND_MIN || cand != &d->mnear[c0] ||
+        !dem_mesh_near_band(d, i, &lo, &hi))
+        return;
+    for (int k = 0; k < nn; k++) {
+        const double *pk = &d->mpl[4 * (c0 + k)];
+        const double sp = vdot(pk, p) - pk[3], sr = d->msr[c0 + k];
+        const int out = sr <= lo || sr >= hi;
+        cnt[0] += !out;
+        cnt[1] += out;
+        cnt[2] += out && sp > -lim && sp < lim;
+    }
+}
+
+/* The band for media rolling along the side wall (radius a, half length
+ * hz), 1e-5 r into it (a contact's overlap): the case it is for (a step's
+ * motion is along the wall, so u stays small). Counts as band_count. */
+static void rolling_band(struct dem *d, double a, double hz, long cnt[3])
+{
+    const int n = d->n;
+    const double r = d->r;
+    for (int i = 0; i < n; i++) {
+        const double t = 2.0 * MS_PI * i / n, rho = a - 0.99999 * r;
+        d->xj[3 * i] = rho * cos(t);
+        d->xj[3 * i + 1] = rho * sin(t);
+        d->xj[3 * i + 2] = hz * (0.8 * uniform() - 0.4);
+    }
+    CHECK(dem_mesh_candidates(d) == MS_OK);
+    for (int i = 0; i < n; i++) {
+        double *p = &d->xj[3 * i];
+        const double t = 2.0 * MS_PI * i / n, ds = d->skin / 400.0;
+        for (int st = 0; st < 100; st++) {
+            p[0] -= ds * sin(t);
+            p[1] += ds * cos(t);
+            const int *cand;
+            int nn = dem_mesh_near(d, i, &cand);
+            band_count(d, i, cand, nn, cnt);
+        }
+    }
+}
+
 static void test_near_lists(void)
 {
     /* the bench's cylinder, 52 x 52 mm, as a 4096-segment mesh */
@@ -138,7 +213,7 @@ static void test_near_lists(void)
 
     long missing = 0, unordered = 0, near_sum = 0, cand_sum = 0, hits = 0;
     long refreshes = 0, calls = 0, folded = 0, outside = 0, centre_sum = 0;
-    long banded = 0, skipped = 0, wrong = 0, relisted = 0, relist_bad = 0;
+    long band[3] = {0, 0, 0}, relisted = 0, relist_bad = 0;
     const double half = 0.5 * d->skin, stride = d->skin / 40.0;
     for (int i = 0; i < N; i++) {
         double *p = &d->xj[3 * i];
@@ -160,21 +235,10 @@ static void test_near_lists(void)
                 refreshes++;
                 /* a refresh that skipped candidates by their distance
                  * bounds (mlb) took the list a full pass would take */
-                const int b0 = d->mstart[i], b1 = d->mstart[i + 1];
-                const double cut =
-                    (d->mcut - 0.5 * d->skin + 0.5 * MESH_NEAR_SKIN * d->skin) *
-                    (1.0 + MESH_NEAR_SLACK);
-                int k = 0, same = nn <= b1 - b0 ? 1 : 0;
-                for (int e = b0; e < b1 && same && b1 - b0 > MESH_NEAR_MIN;
-                     e++) {
-                    const int x = d->mlist[e];
-                    const struct mtri *u = &g->t[x < 0 ? -1 - x : x];
-                    const double sp = vdot(u->n, p) - u->off;
-                    if (x < 0 ? sp > -cut && sp < cut : mtri_within(u, p, cut))
-                        same = k < nn && cand[k++] == x;
-                }
-                relisted += same && (b1 - b0 <= MESH_NEAR_MIN || k == nn);
-                relist_bad += !(same && (b1 - b0 <= MESH_NEAR_MIN || k == nn));
+                if (relist_ok(d, i, cand, nn))
+                    relisted++;
+                else
+                    relist_bad++;
             }
             memcpy(prev, &d->mref[3 * i], sizeof prev);
             int c0 = d->mstart[i], nc = d->mstart[i + 1] - c0;
@@ -195,22 +259,7 @@ static void test_near_lists(void)
                 centre_sum += nn;
             /* the plane band: an entry it leaves out fails the step's
              * plane test here (find_hits in core/dem/dem_mesh.c) */
-            double lo, hi;
-            if (nn >= MESH_BAND_MIN && cand == &d->mnear[c0] &&
-                dem_mesh_near_band(d, i, &lo, &hi)) {
-                const double lim = r + g->bulge_max;
-                for (int k = 0; k < nn; k++) {
-                    const double *pk = &d->mpl[4 * (c0 + k)];
-                    const double sp = vdot(pk, p) - pk[3];
-                    const double sr = d->msr[c0 + k];
-                    if (sr > lo && sr < hi) {
-                        banded++;
-                        continue;
-                    }
-                    skipped++;
-                    wrong += sp > -lim && sp < lim;
-                }
-            }
+            band_count(d, i, cand, nn, band);
             /* every triangle of the mesh within r is in it, itself or as
              * its plane patch */
             for (int t = 0; t < g->nt; t++) {
@@ -252,51 +301,19 @@ static void test_near_lists(void)
            "at the lid's centre the near list holds %.1f entries on "
            "average\n",
            folded, outside, (double)centre_sum / (calls / 4));
-    /* media rolling along the side wall, 1e-5 r into it (a contact's overlap):
-     * the case the band is for (a step's motion is along the wall, so u stays
-     * small) */
-    long rb = 0, rs = 0;
-    for (int i = 0; i < N; i++) {
-        const double t = 2.0 * MS_PI * i / N, rho = a - 0.99999 * r;
-        d->xj[3 * i] = rho * cos(t);
-        d->xj[3 * i + 1] = rho * sin(t);
-        d->xj[3 * i + 2] = hz * (0.8 * uniform() - 0.4);
-    }
-    CHECK(dem_mesh_candidates(d) == MS_OK);
-    for (int i = 0; i < N; i++) {
-        double *p = &d->xj[3 * i];
-        const double t = 2.0 * MS_PI * i / N, ds = d->skin / 400.0;
-        for (int st = 0; st < 100; st++) {
-            p[0] -= ds * sin(t);
-            p[1] += ds * cos(t);
-            const int *cand;
-            int nn = dem_mesh_near(d, i, &cand), c0 = d->mstart[i];
-            double lo, hi;
-            if (nn < MESH_BAND_MIN || cand != &d->mnear[c0] ||
-                !dem_mesh_near_band(d, i, &lo, &hi))
-                continue;
-            for (int k = 0; k < nn; k++) {
-                const double *pk = &d->mpl[4 * (c0 + k)];
-                const double sp = vdot(pk, p) - pk[3];
-                const double sr = d->msr[c0 + k];
-                const int out = sr <= lo || sr >= hi;
-                rb += !out;
-                rs += out;
-                wrong += out && sp > -r - g->bulge_max && sp < r + g->bulge_max;
-            }
-        }
-    }
+    long roll[3] = {0, 0, 0};
+    rolling_band(d, a, hz, roll);
     printf("  the plane band: on random walks it passed %ld near-list "
            "entries and left out %ld; rolling along the side wall it passed "
            "%ld and left out %ld; %ld left out wrongly (within the plane "
            "test's reach)\n",
-           banded, skipped, rb, rs, wrong);
+           band[0], band[1], roll[0], roll[1], band[2] + roll[2]);
     printf("  %ld refreshed near lists equal a full pass's, %ld do not\n",
            relisted, relist_bad);
     CHECK(relist_bad == 0);
-    CHECK(wrong == 0);
-    CHECK(rb > 0);             /* rolling, the facets it touches are tested */
-    CHECK(rs > rb);            /* and most of the list is left out */
+    CHECK(band[2] + roll[2] == 0);
+    CHECK(roll[0] > 0);        /* rolling, the facets it touches are tested */
+    CHECK(roll[1] > roll[0]);  /* and most of the list is left out */
     CHECK(hits > 1000);        /* the walks did touch the walls */
     CHECK(folded > calls / 8); /* the lids' media fold their fan */
     CHECK(outside == 0);
