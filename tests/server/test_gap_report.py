@@ -13,7 +13,8 @@ the database's write lock.
    parameters) and compound causes: a report that takes seconds (15 s on
    this 2-core machine), over every job already done.
 2. Its POST answers 202 with state running at progress 1: the report was
-   not computed in the request.
+   not computed in the request; the gauge millsim_diagnosis_reports_computing
+   says 1 (and 0 once the reports are done, with their count).
 3. While the report is computed: POST /v1/jobs of a new job and POST
    /v1/experiments are answered 202 and 201, so neither waited more than
    the 1 s busy timeout for the lock; the diagnosis must still be running
@@ -27,6 +28,9 @@ the database's write lock.
    does not overwrite the cancel (the log says the report was computed, the
    GET still says cancelled); a SIGTERM then exits 0, and after a restart
    the first diagnosis is still done and the second still cancelled.
+6. A third (other options) whose report is being computed when SIGTERM
+   comes: the daemon exits 0 without waiting for it (the log says so, and
+   has no line of that report done), and the next start computes it.
 """
 import os
 import random
@@ -125,6 +129,9 @@ def run(f, binary):
                 "(%s %s %s)" % (st, g.get("state"), g.get("progress")))
         if first is None:
             return
+        f.check(msd.eventually(lambda: msd.metric(
+            d, "millsim_diagnosis_reports_computing") == 1, 30),
+            "the gauge of reports being computed is 1")
         writes_meanwhile(f, d, first)
         g = state_of(d, first)
         f.check(g.get("state") == "running",
@@ -163,13 +170,35 @@ def run(f, binary):
                      "the worker to finish the cancelled one's report")
         f.check(state_of(d, second or 0).get("state") == "cancelled",
                 "the computed report does not overwrite the cancel")
+        f.check(msd.metric(d, "millsim_diagnosis_reports_computing") == 0 and
+                msd.metric(d, "millsim_diagnosis_report_seconds_count") >= 2,
+                "after the reports: the gauge 0, >= 2 reports counted")
     finally:
         f.check(d.stop() == 0, "SIGTERM: exit 0")
     d.start()
+    third = None
     try:
         f.check(state_of(d, first).get("state") == "done" and
                 state_of(d, second or 0).get("state") == "cancelled",
                 "after a restart: the first done, the second cancelled")
+        opts = dict(tgs.OPTIONS, max_causes=3, next={"budget": 2})
+        st, h, g3 = d.request("POST", "/v1/diagnoses",
+                              {"experiment": lab, "options": opts})
+        third = g3.get("id", 0)
+        msd.wait_for(lambda: "diagnosis %d: computing" % third in
+                     msd.log_text(d), 60,
+                     "the worker to start the third diagnosis's report")
+    finally:
+        f.check(d.stop() == 0, "SIGTERM while a report is computed: exit 0")
+    f.check("stopped while a report was being computed" in msd.log_text(d) and
+            "diagnosis %d: 9 runs" % third not in msd.log_text(d),
+            "the stop did not wait for the report")
+    d.start()
+    try:
+        g = d.wait_state(f, "/v1/diagnoses/%d" % third, 240) or {}
+        f.check(g.get("state") == "done" and g.get("report"),
+                "the report the stop left is computed at the next start: %s"
+                % g.get("state"))
     finally:
         f.check(d.stop() == 0, "exit 0 after the last restart")
 
