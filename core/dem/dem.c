@@ -154,6 +154,9 @@ void dem_free(struct dem *d)
     free(d->mlist);
     free(d->mnear);
     free(d->mpl);
+    free(d->msr);
+    free(d->mlb);
+    free(d->mband);
     free(d->mnn);
     free(d->mref);
     free(d->pairs_tmp);

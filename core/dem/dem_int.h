@@ -114,6 +114,10 @@ struct dem {
     int *mnear, *mnn; /* mesh: near lists (dem_mesh_near.c), stale if < 0 */
     double *mref;     /* mesh: where each near list was taken */
     double *mpl;      /* mesh: each near-list entry's plane n, off (4 each) */
+    double *msr;      /* mesh: each near-list entry's plane offset at mref */
+    double *mband;    /* mesh: each near list's reference normal, spread (4) */
+    double *mlb;      /* mesh: a lower bound of each candidate's distance
+                         from mref (dem_mesh_near.c), beside mlist */
     long mncap;
 
     int *nstart; /* n + 1 */
@@ -236,6 +240,21 @@ MS_MUST_CHECK ms_err dem_mesh_near_reset(struct dem *d);
 /* Relative slack on the near cut against rounding: a superset is harmless
  * (the step rejects what it cannot touch), a missing triangle is not. */
 #define MESH_NEAR_SLACK 1e-9
+
+/* The most entries a plane band passes on to the step's tests (more:
+ * the whole list is tested, dem_mesh.c band_select). */
+#define MESH_BAND_CAP 64
+
+/* A near list this long or longer has a plane band: a shorter one is
+ * tested whole (the band's setup and bounds would cost more than the
+ * plane tests they save: a coarse mesh's lists hold a few entries). */
+#define MESH_BAND_MIN 12
+
+/* The plane band of medium i's near list at the medium's position
+ * (dem_mesh_near.c): every entry whose plane offset at mref, d->msr[e],
+ * lies outside (*lo, *hi) fails a step's plane test there. 0 (no band:
+ * test every entry) when the position is not finite. */
+int dem_mesh_near_band(const struct dem *d, int i, double *lo, double *hi);
 
 /* Take medium i's near list afresh from its candidates (dem_mesh_near.c):
  * its length, *cand pointing at it. */

@@ -380,6 +380,10 @@ static ms_err mlist_room(struct dem *d, long nm)
     if (!nl)
         return MS_ENOMEM;
     d->mlist = nl;
+    double *lb = realloc(d->mlb, (size_t)cap * sizeof *lb);
+    if (!lb)
+        return MS_ENOMEM;
+    d->mlb = lb;
     d->mcap = cap;
     return MS_OK;
 }
@@ -471,7 +475,7 @@ struct nearest {
  * nb->d2 < dist^2 it is the nearest of all the triangles tested, the
  * first of equals in list order: the one mesh_grid_gap finds. */
 static int cand_within(const struct mtri *t, const double p[3], double dist,
-                       struct nearest *nb)
+                       struct nearest *nb, double *e2_out)
 {
     double s;
     if (!mtri_bounds_pass(t, p, dist, &s))
@@ -486,6 +490,7 @@ static int cand_within(const struct mtri *t, const double p[3], double dist,
         nb->s = s;
         nb->face = region == MT_FACE;
     }
+    *e2_out = e2;
     return e2 < dist * dist;
 }
 
@@ -534,10 +539,12 @@ ms_err dem_mesh_candidates(struct dem *d)
         const long m0 = nm;
         struct nearest nb = {cut * cut, 0.0, 0};
         for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
-            if (!cand_within(&g->t[g->clist[e]], p, cut, &nb))
+            double e2;
+            if (!cand_within(&g->t[g->clist[e]], p, cut, &nb, &e2))
                 continue;
             if (mlist_room(d, nm) != MS_OK)
                 return MS_ENOMEM;
+            d->mlb[nm] = sqrt(e2); /* its distance (dem_mesh_near.c) */
             d->mlist[nm++] = g->clist[e];
         }
         out |= !out && mesh_escaped(g, p, &nb, cut, d->r);
@@ -555,10 +562,13 @@ ms_err dem_mesh_candidates(struct dem *d)
             int a = 0;
             while (a < nf && (tp < 0 || pid[a] != tp))
                 a++;
-            if (a == nf)
+            if (a == nf) {
+                d->mlb[w] = d->mlb[e];
                 d->mlist[w++] = d->mlist[e];
-            else if (!done[a]++)
+            } else if (!done[a]++) {
+                d->mlb[w] = 0.0; /* a patch: measured at every refresh */
                 d->mlist[w++] = -1 - tp;
+            }
         }
         nm = w;
     }
@@ -569,6 +579,35 @@ ms_err dem_mesh_candidates(struct dem *d)
     return dem_mesh_near_reset(d); /* the steps' near lists */
 }
 
+/* Of medium i's near list (*cand, *pl; nc entries), the entries within
+ * its plane band (dem_mesh_near.c), copied in list order into bc and
+ * bpl, *cand and *pl pointing at them: their number. Every entry left
+ * out fails find_hits's plane test, so find_hits finds the same hits in
+ * the same order. The whole list when the band holds more than
+ * MESH_BAND_CAP or there is none. */
+static int band_select(const struct dem *d, int i, const int **cand,
+                       const double **pl, int nc, int *bc, double *bpl)
+{
+    double lo, hi;
+    if (!dem_mesh_near_band(d, i, &lo, &hi))
+        return nc;
+    const double *sr = &d->msr[d->mstart[i]];
+    int k = 0;
+    for (int e = 0; e < nc; e++) {
+        if (sr[e] <= lo || sr[e] >= hi)
+            continue;
+        if (k == MESH_BAND_CAP)
+            return nc;
+        bc[k] = (*cand)[e];
+        for (int c = 0; c < 4; c++)
+            bpl[4 * k + c] = (*pl)[4 * e + c];
+        k++;
+    }
+    *cand = bc;
+    *pl = bpl;
+    return k;
+}
+
 void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
                        struct ev_buf *eb, double *uel)
 {
@@ -576,10 +615,14 @@ void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
     struct mslot *sl = &d->msl[MSLOT * i];
     struct hit h[MAXHIT];
     const int *cand;
-    const int nc = dem_mesh_near(d, i, &cand); /* dem_mesh_near.c */
+    int nc = dem_mesh_near(d, i, &cand); /* dem_mesh_near.c */
     const int c0 = d->mstart[i];
     const double *pl =
         nc > 0 && cand == &d->mnear[c0] ? &d->mpl[4 * (size_t)c0] : NULL;
+    int bc[MESH_BAND_CAP];
+    double bpl[4 * MESH_BAND_CAP];
+    if (pl && nc >= MESH_BAND_MIN)
+        nc = band_select(d, i, &cand, &pl, nc, bc, bpl);
     int nh = nc > 0 ? find_hits(g, cand, nc, pl, &d->xj[3 * i], d->r, h) : 0;
     if (!g->per_triangle && nh > 1)
         nh = merge_hits(g, h, nh, d->r);

@@ -74,9 +74,87 @@ static void free_one(struct dem *d)
     free(d->mlist);
     free(d->mnear);
     free(d->mpl);
+    free(d->msr);
+    free(d->mlb);
+    free(d->mband);
     free(d->mnn);
     free(d->mref);
     free(d);
+}
+
+/* Is medium i's near list (cand, nn entries), just refreshed at its
+ * position, the one a full pass over its candidates takes
+ * (core/dem/dem_mesh_near.c: the same cut, the same tests)? */
+static int relist_ok(const struct dem *d, int i, const int *cand, int nn)
+{
+    const struct mesh_grid *g = d->p.geom.mesh;
+    const double *p = &d->xj[3 * i];
+    const int b0 = d->mstart[i], b1 = d->mstart[i + 1];
+    if (b1 - b0 <= MESH_NEAR_MIN)
+        return 1; /* no near list: the candidates themselves */
+    const double cut =
+        (d->mcut - 0.5 * d->skin + 0.5 * MESH_NEAR_SKIN * d->skin) *
+        (1.0 + MESH_NEAR_SLACK);
+    int k = 0;
+    for (int e = b0; e < b1; e++) {
+        const int x = d->mlist[e];
+        const struct mtri *u = &g->t[x < 0 ? -1 - x : x];
+        const double sp = vdot(u->n, p) - u->off;
+        if (x < 0 ? sp > -cut && sp < cut : mtri_within(u, p, cut))
+            if (k >= nn || cand[k++] != x)
+                return 0;
+    }
+    return k == nn;
+}
+
+/* Medium i's plane band at its position, against the plane test it stands
+ * for: cnt[0] += the entries it passes, cnt[1] += those it leaves out,
+ * cnt[2] += those left out though within the plane test's reach. */
+static void band_count(const struct dem *d, int i, const int *cand, int nn,
+                       long cnt[3])
+{
+    const int c0 = d->mstart[i];
+    const double *p = &d->xj[3 * i];
+    const double lim = d->r + d->p.geom.mesh->bulge_max;
+    double lo, hi;
+    if (nn < MESH_BAND_MIN || cand != &d->mnear[c0] ||
+        !dem_mesh_near_band(d, i, &lo, &hi))
+        return;
+    for (int k = 0; k < nn; k++) {
+        const double *pk = &d->mpl[4 * (c0 + k)];
+        const double sp = vdot(pk, p) - pk[3], sr = d->msr[c0 + k];
+        const int out = sr <= lo || sr >= hi;
+        cnt[0] += !out;
+        cnt[1] += out;
+        cnt[2] += out && sp > -lim && sp < lim;
+    }
+}
+
+/* The band for media rolling along the side wall (radius a, half length
+ * hz), 1e-5 r into it (a contact's overlap): the case it is for (a step's
+ * motion is along the wall, so u stays small). Counts as band_count. */
+static void rolling_band(struct dem *d, double a, double hz, long cnt[3])
+{
+    const int n = d->n;
+    const double r = d->r;
+    for (int i = 0; i < n; i++) {
+        const double t = 2.0 * MS_PI * i / n, rho = a - 0.99999 * r;
+        d->xj[3 * i] = rho * cos(t);
+        d->xj[3 * i + 1] = rho * sin(t);
+        d->xj[3 * i + 2] = hz * (0.8 * uniform() - 0.4);
+    }
+    CHECK(dem_mesh_candidates(d) == MS_OK);
+    for (int i = 0; i < n; i++) {
+        double *p = &d->xj[3 * i];
+        const double t = 2.0 * MS_PI * i / n, ds = d->skin / 400.0;
+        for (int st = 0; st < 100; st++) {
+            p[0] -= ds * sin(t);
+            p[1] += ds * cos(t);
+            const int *cand;
+            int nn = dem_mesh_near(d, i, &cand);
+            band_count(d, i, cand, nn, cnt);
+        }
+    }
 }
 
 static void test_near_lists(void)
@@ -135,6 +213,7 @@ static void test_near_lists(void)
 
     long missing = 0, unordered = 0, near_sum = 0, cand_sum = 0, hits = 0;
     long refreshes = 0, calls = 0, folded = 0, outside = 0, centre_sum = 0;
+    long band[3] = {0, 0, 0}, relisted = 0, relist_bad = 0;
     const double half = 0.5 * d->skin, stride = d->skin / 40.0;
     for (int i = 0; i < N; i++) {
         double *p = &d->xj[3 * i];
@@ -152,8 +231,15 @@ static void test_near_lists(void)
             const int *cand;
             int nn = dem_mesh_near(d, i, &cand);
             calls++;
-            if (memcmp(prev, &d->mref[3 * i], sizeof prev) != 0)
+            if (memcmp(prev, &d->mref[3 * i], sizeof prev) != 0) {
                 refreshes++;
+                /* a refresh that skipped candidates by their distance
+                 * bounds (mlb) took the list a full pass would take */
+                if (relist_ok(d, i, cand, nn))
+                    relisted++;
+                else
+                    relist_bad++;
+            }
             memcpy(prev, &d->mref[3 * i], sizeof prev);
             int c0 = d->mstart[i], nc = d->mstart[i + 1] - c0;
             if (i % 4 == 0) { /* the side wall: the fine direction */
@@ -171,6 +257,9 @@ static void test_near_lists(void)
             }
             if (i % 4 == 3)
                 centre_sum += nn;
+            /* the plane band: an entry it leaves out fails the step's
+             * plane test here (find_hits in core/dem/dem_mesh.c) */
+            band_count(d, i, cand, nn, band);
             /* every triangle of the mesh within r is in it, itself or as
              * its plane patch */
             for (int t = 0; t < g->nt; t++) {
@@ -212,6 +301,19 @@ static void test_near_lists(void)
            "at the lid's centre the near list holds %.1f entries on "
            "average\n",
            folded, outside, (double)centre_sum / (calls / 4));
+    long roll[3] = {0, 0, 0};
+    rolling_band(d, a, hz, roll);
+    printf("  the plane band: on random walks it passed %ld near-list "
+           "entries and left out %ld; rolling along the side wall it passed "
+           "%ld and left out %ld; %ld left out wrongly (within the plane "
+           "test's reach)\n",
+           band[0], band[1], roll[0], roll[1], band[2] + roll[2]);
+    printf("  %ld refreshed near lists equal a full pass's, %ld do not\n",
+           relisted, relist_bad);
+    CHECK(relist_bad == 0);
+    CHECK(band[2] + roll[2] == 0);
+    CHECK(roll[0] > 0);        /* rolling, the facets it touches are tested */
+    CHECK(roll[1] > roll[0]);  /* and most of the list is left out */
     CHECK(hits > 1000);        /* the walks did touch the walls */
     CHECK(folded > calls / 8); /* the lids' media fold their fan */
     CHECK(outside == 0);
