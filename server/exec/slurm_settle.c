@@ -33,12 +33,14 @@
  * The jobs that ended in one cycle are settled in one store batch
  * (store_batch_begin: a savepoint per job, one commit, one fsync, for up
  * to SLURM_SETTLE_PER_COMMIT jobs), after every Slurm command of the
- * cycle has run, so no command runs while the write lock is held. Spool
- * files are removed only once the commit that settled their job
- * succeeded, and so are the log line and the metrics of a settled job
- * (nothing is reported done before it is); when the commit fails, the
- * jobs of that batch stay running in the store, their reports are
- * dropped, and they are settled again in the next cycle.
+ * cycle has run, so no command runs while the write lock is held; the
+ * spool files of a batch's jobs (result, claim, log tail) are read before
+ * it begins, so no file is read under the lock either (a spool on NFS
+ * answers in milliseconds per file). Spool files are removed only once the
+ * commit that settled their job succeeded, and so are the log line and the
+ * metrics of a settled job (nothing is reported done before it is); when the
+ * commit fails, the jobs of that batch stay running in the store, their reports
+ * are dropped, and they are settled again in the next cycle.
  */
 #include <inttypes.h>
 #include <stdarg.h>
@@ -278,14 +280,39 @@ static struct slurm_report slurm_report(enum log_level level, const char *event,
     return r;
 }
 
-/* An attempt that ended without a result: requeue, or fail at the last. */
-static void slurm_lost(struct slurm_x *x, size_t i, const char *why)
+/* A job of the set that ended, to settle once Slurm was asked, with what
+ * its spool holds (read by slurm_peek before the store batch begins). */
+struct slurm_end {
+    size_t i;
+    int held;
+    int result;  /* slurm_spool_read_result: 1 text, 0 none, -1 error */
+    char *text;  /* the result file's text when result is 1 */
+    int claimed; /* slurm_spool_claim: 1 owner, 0 none, -1 error */
+    char owner[SLURM_ID_MAX];
+    char tail[200]; /* the last line of its log ("" if none) */
+};
+
+/* Read the spool files of ended job e (outside any transaction). */
+static void slurm_peek(struct slurm_x *x, struct slurm_end *e)
+{
+    const struct store_slurm_job *j = &x->set.j[e->i];
+
+    e->text = NULL;
+    e->result = slurm_spool_read_result(&x->spool, j->batch, j->task, &e->text);
+    e->claimed = slurm_spool_claim(&x->spool, j->batch, j->task, e->owner,
+                                   sizeof e->owner);
+    slurm_spool_log_tail(&x->spool, j->batch, j->task, e->tail, sizeof e->tail);
+}
+
+/* An attempt that ended without a result: requeue, or fail at the last
+ * (tail: the last line of its log). */
+static void slurm_lost(struct slurm_x *x, size_t i, const char *why,
+                       const char *tail)
 {
     const struct store_slurm_job *j = &x->set.j[i];
-    char reason[600], tail[200];
+    char reason[600];
     enum store_err e;
 
-    slurm_spool_log_tail(&x->spool, j->batch, j->task, tail, sizeof tail);
     if (j->attempts >= j->max_attempts) {
         snprintf(reason, sizeof reason,
                  "failed on Slurm %d time%s; last: %s%s%s", j->attempts,
@@ -312,8 +339,10 @@ static void slurm_lost(struct slurm_x *x, size_t i, const char *why)
     }
 }
 
-/* Import the result file's text of set job i. */
-static void slurm_import(struct slurm_x *x, size_t i, char *text)
+/* Import the result file's text of set job i (tail: its log's last
+ * line, for a result that cannot be read). */
+static void slurm_import(struct slurm_x *x, size_t i, char *text,
+                         const char *tail)
 {
     const struct store_slurm_job *j = &x->set.j[i];
     char msg[400], why[700];
@@ -326,7 +355,7 @@ static void slurm_import(struct slurm_x *x, size_t i, char *text)
 
     if (rc < 0) {
         snprintf(why, sizeof why, "Slurm job %s: %s", j->slurm_job_id, msg);
-        slurm_lost(x, i, why);
+        slurm_lost(x, i, why, tail);
         return;
     }
     struct slurm_report rep = {0};
@@ -356,27 +385,26 @@ static void slurm_import(struct slurm_x *x, size_t i, char *text)
     slurm_settled(x, i, e == STORE_OK ? &rep : NULL);
 }
 
-/* Set job i is no longer live in Slurm (row: what Slurm says, NULL when
- * Slurm no longer knows it; held: squeue still lists it, else the row is
- * sacct's). */
-static void slurm_ended(struct slurm_x *x, size_t i,
-                        const struct slurm_row *row, int held)
+/* Set job en->i is no longer live in Slurm (row: what Slurm says, NULL
+ * when Slurm no longer knows it; en->held: squeue still lists it, else the
+ * row is sacct's), with its spool files as slurm_peek read them. */
+static void slurm_ended(struct slurm_x *x, const struct slurm_end *en,
+                        const struct slurm_row *row)
 {
+    size_t i = en->i;
     struct store_slurm_job *j = &x->set.j[i];
     struct slurm_mem *mem = &x->set.mem[i];
     enum slurm_phase ph = row ? slurm_phase_of(row->state) : SLURM_ENDED;
-    char *text = NULL, owner[SLURM_ID_MAX], why[300];
+    const char *owner = en->owner;
+    char why[300];
     enum store_err e;
-    int r = slurm_spool_read_result(&x->spool, j->batch, j->task, &text);
+    int r = en->result, held = en->held;
 
-    if (slurm_spool_claim(&x->spool, j->batch, j->task, owner, sizeof owner) ==
-            1 &&
-        strcmp(owner, j->slurm_job_id) != 0) {
+    if (en->claimed == 1 && strcmp(owner, j->slurm_job_id) != 0) {
         /* Another Slurm job of this attempt claimed it (a duplicate
          * submission): follow that one, and import its result if ready. */
         if ((e = store_slurm_track(x->conn, j->id, owner)) != STORE_OK) {
             slurm_store_failed(x, j->id, "the Slurm job running it", e);
-            free(text);
             return;
         }
         log_job(LOG_WARN, "slurm_track", j->id,
@@ -387,8 +415,7 @@ static void slurm_ended(struct slurm_x *x, size_t i,
             return;
     }
     if (r == 1) {
-        slurm_import(x, i, text);
-        free(text);
+        slurm_import(x, i, en->text, en->tail);
         return;
     }
     if (r < 0)
@@ -447,7 +474,7 @@ static void slurm_ended(struct slurm_x *x, size_t i,
         snprintf(why, sizeof why,
                  "Slurm job %s is no longer known to Slurm and left no result",
                  j->slurm_job_id);
-    slurm_lost(x, i, why);
+    slurm_lost(x, i, why, en->tail);
 }
 
 /* Set job i is live in Slurm: send its scancel once its DELETE came in. */
@@ -527,30 +554,34 @@ static void slurm_commit(struct slurm_x *x)
         slurm_store_failed(x, 0, "the settled jobs of a poll cycle", e);
 }
 
-/* A job of the set that ended, to settle once Slurm was asked. */
-struct slurm_end {
-    size_t i;
-    int held;
-};
-
-/* Settle the ended jobs, SLURM_SETTLE_PER_COMMIT a store batch. */
+/* Settle the ended jobs, SLURM_SETTLE_PER_COMMIT a store batch, each
+ * batch's spool files read before it begins. */
 static void slurm_settle_all(struct slurm_x *x, const struct slurm_rows *rows,
-                             size_t sorted, const struct slurm_end *end,
-                             size_t ne)
+                             size_t sorted, struct slurm_end *end, size_t ne)
 {
     for (size_t k = 0; k < ne; k += SLURM_SETTLE_PER_COMMIT) {
-        enum store_err e = store_batch_begin(x->conn);
-        if (e != STORE_OK) {
+        size_t kn =
+            ne - k < SLURM_SETTLE_PER_COMMIT ? ne : k + SLURM_SETTLE_PER_COMMIT;
+        enum store_err e;
+
+        for (size_t m = k; m < kn; m++)
+            slurm_peek(x, &end[m]);
+        e = store_batch_begin(x->conn);
+        if (e != STORE_OK)
             slurm_store_failed(x, 0, "opening a poll cycle's batch", e);
-            return;
-        }
-        for (size_t m = k; m < ne && m < k + SLURM_SETTLE_PER_COMMIT; m++) {
+        for (size_t m = k; e == STORE_OK && m < kn; m++) {
             const struct store_slurm_job *j = &x->set.j[end[m].i];
-            slurm_ended(x, end[m].i,
-                        slurm_rows_find(rows, sorted, j->slurm_job_id),
-                        end[m].held);
+            slurm_ended(x, &end[m],
+                        slurm_rows_find(rows, sorted, j->slurm_job_id));
         }
-        slurm_commit(x);
+        if (e == STORE_OK)
+            slurm_commit(x);
+        for (size_t m = k; m < kn; m++) {
+            free(end[m].text);
+            end[m].text = NULL;
+        }
+        if (e != STORE_OK)
+            return;
     }
 }
 
@@ -577,7 +608,7 @@ int slurm_follow(struct slurm_x *x)
         if (row == NULL)
             absent[na++] = i;
         else if (slurm_phase_of(row->state) != SLURM_LIVE)
-            end[ne++] = (struct slurm_end){i, 1};
+            end[ne++] = (struct slurm_end){.i = i, .held = 1};
         else if (slurm_live(x, i) != 0)
             goto out;
     }
@@ -590,7 +621,7 @@ int slurm_follow(struct slurm_x *x)
             if (slurm_live(x, absent[k]) != 0)
                 goto out;
         } else {
-            end[ne++] = (struct slurm_end){absent[k], 0};
+            end[ne++] = (struct slurm_end){.i = absent[k], .held = 0};
         }
     }
     slurm_settle_all(x, &rows, sorted, end, ne);
