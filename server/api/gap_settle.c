@@ -332,7 +332,7 @@ static int gap_settle_one_report(int64_t id)
     if (err != STORE_OK && err != STORE_ENOTFOUND)
         log_msg(LOG_WARN, "diagnosis",
                 "diagnosis %lld: cannot read its inputs: %s (retried at the "
-                "next start)",
+                "next finished diagnosis or start)",
                 (long long)id, store_strerror(err));
     if (!computed)
         goto out;
@@ -345,7 +345,7 @@ static int gap_settle_one_report(int64_t id)
     if (cret != 0) {
         log_msg(LOG_WARN, "diagnosis",
                 "diagnosis %lld: out of memory computing its report (retried "
-                "at the next start)",
+                "at the next finished diagnosis or start)",
                 (long long)id);
         goto out;
     }
@@ -378,7 +378,8 @@ out:
     return ret;
 }
 
-/* store_tx_fn: the pending diagnoses into *(struct gap_settle_ids *). */
+/* store_tx_fn: the diagnoses whose report is due into
+ * *(struct gap_settle_ids *). */
 struct gap_settle_ids {
     int64_t *v;
     size_t n;
@@ -387,11 +388,12 @@ static enum store_err gap_settle_list(void *ctx, struct store_conn *c)
 {
     struct gap_settle_ids *ids = ctx;
 
-    return store_gap_diag_pending(c, &ids->v, &ids->n);
+    return store_gap_diag_ready(c, &ids->v, &ids->n);
 }
 
 /*
- * One pass over the pending diagnoses. The list is read in a write
+ * One pass over the diagnoses whose jobs are all done (one query; those
+ * still waiting for a job are not read). The list is read in a write
  * transaction: it starts only after the transaction that woke the worker
  * (a job-final hook, a diagnosis's insert) has committed, so it sees that
  * transaction's diagnosis.
@@ -410,8 +412,8 @@ static void gap_settle_pass(void)
     gap_settle_leave();
     if (err != STORE_OK)
         log_msg(LOG_WARN, "diagnosis",
-                "cannot list the pending diagnoses: %s (retried at the next "
-                "finished job)",
+                "cannot list the diagnoses due a report: %s (retried at the "
+                "next finished diagnosis or start)",
                 store_strerror(err));
     for (size_t i = 0; err == STORE_OK && i < ids.n; i++)
         if (gap_settle_one_report(ids.v[i]) != 0)

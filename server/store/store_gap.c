@@ -77,6 +77,16 @@ static const char *const q_sql[Q_COUNT] = {
                       "ORDER BY 1",
     [Q_DIAG_PENDING] = "SELECT id FROM diagnoses WHERE state = 'pending' "
                        "ORDER BY id",
+    /* The pending diagnoses with at least one job and every job done:
+     * those whose report is due (a failed or cancelled job fails its
+     * diagnosis in the transaction that ends the job). */
+    [Q_DIAG_READY] = "SELECT d.id FROM diagnoses d WHERE d.state = 'pending' "
+                     "AND EXISTS (SELECT 1 FROM diagnosis_jobs dj "
+                     "  WHERE dj.diagnosis_id = d.id) "
+                     "AND NOT EXISTS (SELECT 1 FROM diagnosis_jobs dj "
+                     "  JOIN jobs j ON j.id = dj.job_id "
+                     "  WHERE dj.diagnosis_id = d.id AND j.state <> 'done') "
+                     "ORDER BY d.id",
     [Q_DIAG_CANCEL] = "UPDATE diagnoses SET state = 'cancelled', "
                       "finished_at = ?2 WHERE id = ?1 AND state = 'pending'",
     /* The unfinished jobs of diagnosis ?1 and whether anyone else wants
@@ -567,6 +577,16 @@ enum store_err store_gap_diag_pending(struct store_conn *c, int64_t **out_ids,
                                       size_t *out_n)
 {
     sqlite3_stmt *s = STMT(c, Q_DIAG_PENDING);
+
+    if (s == NULL)
+        return STORE_EIO;
+    return store_ids(c, s, out_ids, out_n);
+}
+
+enum store_err store_gap_diag_ready(struct store_conn *c, int64_t **out_ids,
+                                    size_t *out_n)
+{
+    sqlite3_stmt *s = STMT(c, Q_DIAG_READY);
 
     if (s == NULL)
         return STORE_EIO;

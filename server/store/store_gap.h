@@ -169,6 +169,13 @@ store_gap_diag_pending_of_job_tx(struct store_conn *c, int64_t job_id,
 STORE_MUST_CHECK enum store_err
 store_gap_diag_pending(struct store_conn *c, int64_t **out_ids, size_t *out_n);
 
+/* The pending diagnoses whose jobs are all done (and that have at least
+ * one): those whose report is due, oldest first; a malloc'd array (NULL
+ * when *out_n is 0). One query, so a report worker's pass reads no
+ * diagnosis that still waits for a job. */
+STORE_MUST_CHECK enum store_err
+store_gap_diag_ready(struct store_conn *c, int64_t **out_ids, size_t *out_n);
+
 /* What DELETE /v1/diagnoses/{id} did (arrays malloc'd). */
 struct store_gap_cancel {
     enum store_gap_state state; /* the state that refused it (ECONFLICT) */

@@ -76,6 +76,7 @@ enum store_q {
     Q_DIAG_LIST,
     Q_DIAG_OF_JOB,
     Q_DIAG_PENDING,
+    Q_DIAG_READY,
     Q_DIAG_CANCEL,
     Q_DIAG_CANCEL_JOBS,
     /* store_models.c */
