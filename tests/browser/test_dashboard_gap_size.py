@@ -29,7 +29,6 @@ Emax conditions x three grinding times, psd at 9 sizes.
 """
 import math
 import os
-import random
 import sys
 import tempfile
 import time
@@ -57,27 +56,10 @@ def make_diagnosis(f, d):
     if not f.check(done["state"] == "done",
                    "placeholder diagnosis done: %s" % done.get("error")):
         return None, None, None
-    base = {r["condition"]: r["job_id"] for r in done["runs"]
-            if r["kind"] == "base"}
-    psds = {}
-    for i in range(len(gs.CONDITIONS)):
-        st, _, gr = d.request("POST", "/v1/grinding",
-                              {"job": base[i], "powder": gs.POWDER,
-                               "times_s": gs.TIMES})
-        f.check(st in (200, 201, 202), "grinding of job %d: %s" % (base[i], st))
-        if gr.get("state") != "done":
-            gr = wait_final(d, "/v1/grinding/%d" % gr["id"], 60)
-        psds[i] = {p["t_s"]: p for p in gr["kinetics"]["psd"]}
-    rng = random.Random(22)
-
-    def lab(i, t):
-        q, s = [], []
-        for x in gs.SIZES:
-            v = gs.passing_at(psds[i][t], x / gs.FACTOR)
-            sg = max(0.02 * v, 0.002)
-            q.append(min(1.0, max(0.0, v + sg * rng.gauss(0, 1))))
-            s.append(sg)
-        return q, s
+    base, psds = gs.base_kinetics(f, d, done, len(gs.CONDITIONS))
+    if psds is None:
+        return None, None, None
+    lab = gs.lab_passing(psds, 22)
 
     st, _, g2 = d.request("POST", "/v1/diagnoses",
                           {"experiment": gs.size_set(lab),

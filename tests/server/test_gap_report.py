@@ -33,7 +33,6 @@ the database's write lock.
    has no line of that report done), and the next start computes it.
 """
 import os
-import random
 import sys
 import time
 
@@ -56,31 +55,10 @@ def lab_set(f, d):
         f.check(False, "placeholder diagnosis done: %s" %
                 (done and done.get("error")))
         return None
-    base = {r["condition"]: r["job_id"] for r in done["runs"]
-            if r["kind"] == "base"}
-    psds = {}
-    for i in range(len(CONDITIONS)):
-        st, _, gr = d.request("POST", "/v1/grinding",
-                              {"job": base[i], "powder": tgs.POWDER,
-                               "times_s": tgs.TIMES})
-        if gr.get("state") != "done":
-            gr = d.wait_state(f, "/v1/grinding/%d" % gr.get("id", 0), 60)
-        if not gr or gr.get("state") != "done":
-            f.check(False, "grinding of job %d: %s" % (base[i], gr))
-            return None
-        psds[i] = {p["t_s"]: p for p in gr["kinetics"]["psd"]}
-    rng = random.Random(24)
-
-    def lab(i, t):
-        q, s = [], []
-        for x in tgs.SIZES:
-            v = tgs.passing_at(psds[i][t], x / tgs.FACTOR)
-            sg = max(0.02 * v, 0.002)
-            q.append(min(1.0, max(0.0, v + sg * rng.gauss(0, 1))))
-            s.append(sg)
-        return q, s
-
-    s = tgs.size_set(lab)
+    _, psds = tgs.base_kinetics(f, d, done, len(CONDITIONS))
+    if psds is None:
+        return None
+    s = tgs.size_set(tgs.lab_passing(psds, 24))
     s["powder"] = {k: v for k, v in tgs.POWDER.items() if k != "breakage"}
     return s
 

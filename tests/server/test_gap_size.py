@@ -77,6 +77,46 @@ def passing_at(psd, x):
     return 0.0
 
 
+def base_kinetics(f, d, done, n_conditions):
+    """The kinetics of each baseline run of a done diagnosis: POST
+    /v1/grinding on its job with POWDER at TIMES -> ({condition: job id},
+    {condition: {t_s: psd}}), or (base, None) and a failed check on f when
+    one does not finish."""
+    base = {r["condition"]: r["job_id"] for r in done["runs"]
+            if r["kind"] == "base"}
+    psds = {}
+    for i in range(n_conditions):
+        st, _, gr = d.request("POST", "/v1/grinding",
+                              {"job": base[i], "powder": POWDER,
+                               "times_s": TIMES})
+        f.check(st in (200, 201, 202), "grinding of job %d: %s %s" %
+                (base[i], st, gr))
+        if st in (200, 201, 202) and gr.get("state") != "done":
+            gr = d.wait_state(f, "/v1/grinding/%d" % gr["id"], 60)
+        if not gr or gr.get("state") != "done":
+            f.check(False, "grinding of job %d done: %s" % (base[i], gr))
+            return base, None
+        psds[i] = {p["t_s"]: p for p in gr["kinetics"]["psd"]}
+    return base, psds
+
+
+def lab_passing(psds, seed):
+    """The "lab" that reads those kinetics through an instrument whose
+    sizes are FACTOR too large, with 2 % noise in passing (at least 0.002)
+    from random.Random(seed): a passing_of for size_set."""
+    rng = random.Random(seed)
+
+    def lab(i, t):
+        q, s = [], []
+        for x in SIZES:
+            v = passing_at(psds[i][t], x / FACTOR)
+            sg = max(0.02 * v, 0.002)
+            q.append(min(1.0, max(0.0, v + sg * rng.gauss(0, 1))))
+            s.append(sg)
+        return q, s
+    return lab
+
+
 def run(f, binary):
     d = msd.Daemon(binary, ["--workers", "2"]).start()
     try:
@@ -99,28 +139,10 @@ def run(f, binary):
             return
         f.check(done["report"]["material"]["source"] == "given",
                 "material given")
-        base = {r["condition"]: r["job_id"] for r in done["runs"]
-                if r["kind"] == "base"}
-        psds = {}
-        for i in range(len(CONDITIONS)):
-            st, _, gr = d.request("POST", "/v1/grinding",
-                                  {"job": base[i], "powder": POWDER,
-                                   "times_s": TIMES})
-            f.check(st in (200, 201, 202), "grinding of job %d: %s %s" %
-                    (base[i], st, gr))
-            if gr.get("state") != "done":
-                gr = d.wait_state(f, "/v1/grinding/%d" % gr["id"], 60)
-            psds[i] = {p["t_s"]: p for p in gr["kinetics"]["psd"]}
-        rng = random.Random(22)
-
-        def lab(i, t):
-            q, s = [], []
-            for x in SIZES:
-                v = passing_at(psds[i][t], x / FACTOR)
-                sg = max(0.02 * v, 0.002)
-                q.append(min(1.0, max(0.0, v + sg * rng.gauss(0, 1))))
-                s.append(sg)
-            return q, s
+        _, psds = base_kinetics(f, d, done, len(CONDITIONS))
+        if psds is None:
+            return
+        lab = lab_passing(psds, 22)
 
         st, _, g2 = d.post_settled(f, "/v1/diagnoses",
                                    {"experiment": size_set(lab),
