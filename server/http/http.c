@@ -1,7 +1,9 @@
 /*
  * http.c — libmicrohttpd front end: the life cycle of a request, the
  * connection limits and the server's start and stop. What handlers call
- * to read a request and build its reply is http_req.c.
+ * to read a request and build its reply is http_req.c; the header checks
+ * of the first call (request id, media type, Host, token, framing) are
+ * the predicates of http_admit.c.
  *
  * Request life cycle (MHD 0.9.75 rules: a response can be queued only
  * before the body is read or after all of it arrived):
@@ -35,14 +37,12 @@
 #include <arpa/inet.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
-#include <openssl/crypto.h>
 #include <stdarg.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <strings.h>
 #include <sys/random.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -55,27 +55,12 @@
 #include "metrics.h"
 #include "millsim/codec/jsonout.h"
 #include "millsim/dem/millsim.h"
+#include "http_admit.h"
 #include "http_int.h"
 #include "router.h"
 #include "util.h"
-#include "millsim/util/sha256.h"
 
 /* ------------------------------------------------------------- plumbing */
-
-static int http_valid_request_id(const char *s)
-{
-    size_t n = 0;
-
-    if (s == NULL)
-        return 0;
-    for (; s[n] != '\0'; n++) {
-        char ch = s[n];
-        if (n >= 64 || !((ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') ||
-                         (ch >= '0' && ch <= '9') || ch == '-'))
-            return 0;
-    }
-    return n > 0;
-}
 
 /* What a connection keeps (its socket context) from MHD's "started" to
  * its "closed" notification. */
@@ -197,152 +182,6 @@ static enum MHD_Result http_fail_later(struct http_req *req, unsigned status,
     return MHD_YES;
 }
 
-static int http_media_is_json(const char *ct)
-{
-    static const char want[] = "application/json";
-    size_t n = sizeof want - 1;
-
-    if (ct == NULL)
-        return 0;
-    while (*ct == ' ')
-        ct++;
-    if (strncasecmp(ct, want, n) != 0)
-        return 0;
-    ct += n;
-    while (*ct == ' ')
-        ct++;
-    return *ct == '\0' || *ct == ';';
-}
-
-/* POST /v1/meshes takes the mesh file in one of these media types
- * (parameters allowed): a cross-origin form can send only text/plain,
- * multipart/form-data and x-www-form-urlencoded without a CORS preflight
- * (issue 19, defect 3). */
-static int http_media_is_mesh(const char *ct)
-{
-    static const char *const types[] = {"model/stl", "application/sla",
-                                        "model/obj",
-                                        "application/octet-stream"};
-
-    if (ct == NULL)
-        return 0;
-    while (*ct == ' ')
-        ct++;
-    for (size_t i = 0; i < sizeof types / sizeof types[0]; i++) {
-        size_t n = strlen(types[i]);
-        const char *rest = ct + n;
-
-        if (strncasecmp(ct, types[i], n) != 0)
-            continue;
-        while (*rest == ' ')
-            rest++;
-        if (*rest == '\0' || *rest == ';')
-            return 1;
-    }
-    return 0;
-}
-
-/* One name against the Host header's name part (len bytes). */
-static int http_host_is(const char *name, const char *host, size_t len)
-{
-    return strlen(name) == len && strncasecmp(name, host, len) == 0;
-}
-
-/* The Host header names a loopback name, the --listen address (when it
- * is not a wildcard) or an --allowed-host, with any port; a request
- * without Host (HTTP/1.0) passes: a browser always sends one. This is
- * what makes DNS rebinding useless against a loopback daemon (issue 19,
- * defect 3). */
-static int http_host_ok(const struct config *cfg, const char *host)
-{
-    static const char *const loopback[] = {"localhost", "127.0.0.1", "[::1]"};
-    const char *end;
-    size_t len;
-    char listen[264];
-
-    if (host == NULL)
-        return 1;
-    if (host[0] == '[') {
-        end = strchr(host, ']');
-        if (end == NULL)
-            return 0;
-        end++;
-    } else {
-        end = strchr(host, ':');
-        if (end == NULL)
-            end = host + strlen(host);
-    }
-    if (*end == ':' &&
-        (end[1] == '\0' || strspn(end + 1, "0123456789") != strlen(end + 1) ||
-         strlen(end + 1) > 5))
-        return 0;
-    if (*end != ':' && *end != '\0')
-        return 0;
-    len = (size_t)(end - host);
-    for (size_t i = 0; i < sizeof loopback / sizeof loopback[0]; i++)
-        if (http_host_is(loopback[i], host, len))
-            return 1;
-    for (int i = 0; i < cfg->n_allowed_hosts; i++)
-        if (strcmp(cfg->allowed_hosts[i], "*") == 0 ||
-            http_host_is(cfg->allowed_hosts[i], host, len))
-            return 1;
-    if (strcmp(cfg->listen_host, "0.0.0.0") == 0 ||
-        strcmp(cfg->listen_host, "::") == 0)
-        return 0;
-    snprintf(listen, sizeof listen, cfg->listen_ipv6 ? "[%s]" : "%s",
-             cfg->listen_host);
-    return http_host_is(listen, host, len);
-}
-
-/* Check "Authorization: Bearer <token>" against the configured token. */
-static int http_token_ok(struct http_req *req, int *present)
-{
-    const char *auth = http_req_header(req, MHD_HTTP_HEADER_AUTHORIZATION);
-    unsigned char md[32];
-
-    *present = auth != NULL;
-    if (auth == NULL || strncasecmp(auth, "Bearer ", 7) != 0)
-        return 0;
-    auth += 7;
-    while (*auth == ' ')
-        auth++;
-    if (*auth == '\0' || sha256_bytes(auth, strlen(auth), md) != 0)
-        return 0;
-    return CRYPTO_memcmp(md, req->h->app->token_sha256, 32) == 0;
-}
-
-struct http_framing {
-    int content_length, transfer_encoding;
-};
-
-static enum MHD_Result http_framing_iter(void *cls, enum MHD_ValueKind kind,
-                                         const char *key, const char *value)
-{
-    struct http_framing *f = cls;
-
-    (void)kind;
-    (void)value;
-    if (strcasecmp(key, MHD_HTTP_HEADER_CONTENT_LENGTH) == 0)
-        f->content_length++;
-    else if (strcasecmp(key, MHD_HTTP_HEADER_TRANSFER_ENCODING) == 0)
-        f->transfer_encoding++;
-    return MHD_YES;
-}
-
-/* Two Content-Length headers, or Content-Length with Transfer-Encoding:
- * a proxy in front may frame the body differently from libmicrohttpd
- * (which takes the first), so one request could hide another (request
- * smuggling; RFC 9112, section 6.3, lets a server reject it). */
-static int http_framing_ambiguous(struct http_req *req)
-{
-    struct http_framing f = {0, 0};
-
-    MHD_get_connection_values(req->conn, MHD_HEADER_KIND, http_framing_iter,
-                              &f);
-    return f.content_length > 1 ||
-           (f.content_length > 0 && f.transfer_encoding > 0);
-}
-
 /* The checks of the first call. MHD_YES to continue reading the body. */
 /* 413 body-too-large naming the cap of the request's route and its flag:
  * from Content-Length before a byte of the body is read (the connection
@@ -396,13 +235,13 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
     }
     /* A request whose length is ambiguous is answered at once and its
      * connection closed, before any of its body is read. */
-    if (http_framing_ambiguous(req))
+    if (http_admit_ambiguous(req))
         return http_fail(req, MHD_HTTP_BAD_REQUEST, "bad-header",
                          "Content-Length",
                          "the request has more than one Content-Length, or "
                          "both Content-Length and Transfer-Encoding: its "
                          "length is ambiguous");
-    if (!http_host_ok(cfg, http_req_header(req, MHD_HTTP_HEADER_HOST))) {
+    if (!http_admit_host(cfg, http_req_header(req, MHD_HTTP_HEADER_HOST))) {
         metrics_reject(METRICS_REJECT_BAD_HOST);
         return http_fail_later(
             req, MHD_HTTP_MISDIRECTED_REQUEST, "host-not-allowed", "Host",
@@ -450,7 +289,7 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
     }
     if ((route->flags & ROUTE_WRITE) && app->has_token) {
         int present = 0;
-        if (http_token_ok(req, &present)) {
+        if (http_admit_token(req, &present)) {
             snprintf(req->client, sizeof req->client, "token");
         } else {
             metrics_reject(METRICS_REJECT_UNAUTHORIZED);
@@ -487,12 +326,12 @@ static enum MHD_Result http_first(struct http_req *req, const char *url)
                          "4 x --max-mesh-bytes at once); retry later");
     }
     if ((route->flags & ROUTE_JSON_BODY) &&
-        !http_media_is_json(http_req_header(req, MHD_HTTP_HEADER_CONTENT_TYPE)))
+        !http_admit_json(http_req_header(req, MHD_HTTP_HEADER_CONTENT_TYPE)))
         return http_fail_later(
             req, MHD_HTTP_UNSUPPORTED_MEDIA_TYPE, "unsupported-media-type",
             "Content-Type", "send the body as Content-Type: application/json");
     if ((route->flags & ROUTE_MESH_BODY) &&
-        !http_media_is_mesh(http_req_header(req, MHD_HTTP_HEADER_CONTENT_TYPE)))
+        !http_admit_mesh(http_req_header(req, MHD_HTTP_HEADER_CONTENT_TYPE)))
         return http_fail_later(req, MHD_HTTP_UNSUPPORTED_MEDIA_TYPE,
                                "unsupported-media-type", "Content-Type",
                                "send the mesh file as Content-Type: model/stl, "
@@ -588,7 +427,7 @@ static enum MHD_Result http_on_request(void *cls, struct MHD_Connection *conn,
         snprintf(req->path, sizeof req->path, "%s", url);
         rid =
             MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "X-Request-Id");
-        if (http_valid_request_id(rid))
+        if (http_admit_request_id(rid))
             snprintf(req->request_id, sizeof req->request_id, "%s", rid);
         else
             snprintf(req->request_id, sizeof req->request_id, "%s-%llx",
