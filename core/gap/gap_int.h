@@ -298,10 +298,17 @@ int gap_size_model(const struct gap_set *set, const struct gap_cond *cd,
 struct gap_work;
 void gap_size_curves(struct gap_work *d);
 
-/* Standardised residuals of size measurement i (see gap_meas_resid). */
-size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
-                      const struct gap_measurement *m,
-                      const struct gap_state *s, double *z, struct gap_mres *r);
+/*
+ * The rows of size measurement *m under state s at *cd before whitening:
+ * residual e[k] (measured - model), the measurement's variance d[k] and
+ * the DEM's mode u[k] (the model's change for rates 1 + delta, 0 without
+ * one; gap_white.c whitens them per condition); *r its level fields.
+ * Returns the number of rows (at most GAP_PSD_MAX).
+ */
+struct gap_mres;
+size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
+                     const struct gap_measurement *m, const struct gap_state *s,
+                     double *e, double *d, double *u, struct gap_mres *r);
 
 /* *m made noise-free by state s at cd (keeping its sigmas). */
 void gap_size_pseudo(const struct gap_set *set, const struct gap_cond *cd,
@@ -337,6 +344,11 @@ struct gap_ctx {
     const size_t *mc; /* condition of each measurement */
     double *pred;     /* series scratch, GAP_SERIES_MAX */
     double *z;        /* residual scratch, 2 GAP_SERIES_MAX + 2 */
+    /* The size rows whitened together (gap_white.c): the measurements
+     * with wmask[j] set (NULL: all), and a measurement at or above wcut
+     * (0: none) only with those below it (an addition to the set alone). */
+    const unsigned char *wmask;
+    size_t wcut;
 };
 
 /* One measurement's gap under a state. floor2: the expected error_log^2
@@ -356,6 +368,32 @@ struct gap_mres {
  */
 size_t gap_meas_resid(const struct gap_ctx *c, size_t i,
                       const struct gap_state *s, double *z, struct gap_mres *r);
+
+/* ------------------------------ the DEM's mode whitened (gap_white.c) */
+
+/* The sequential whitening of rows of covariance D + u u^T: the mean and
+ * variance of the mode's coefficient given the rows so far. */
+struct gap_white {
+    double m, p;
+};
+
+/* Before the first row: mean 0, variance 1. */
+void gap_white_init(struct gap_white *w);
+
+/* Row of residual r, variance d and mode u: its whitened value (the
+ * innovation over its sd), the state updated. */
+double gap_white_step(struct gap_white *w, double r, double d, double u);
+
+/* The symmetric whitening of n rows into z (Sherman-Morrison, gap_white.c
+ * top); returns |z|^2 = r^T (D + u u^T)^-1 r. */
+double gap_white_sym(size_t n, const double *r, const double *d,
+                     const double *u, double *z);
+
+/* gap_meas_resid of size measurement i: its rows whitened given the
+ * earlier rows of its condition in c->wmask (gap_white.c top). */
+size_t gap_white_resid(const struct gap_ctx *c, size_t i,
+                       const struct gap_state *s, double *z,
+                       struct gap_mres *r);
 
 /* ------------------------------------------------- fits (gap_model.c) */
 

@@ -19,21 +19,18 @@
  * their passing and ln x50 interpolated linearly in it (state_bracket),
  * so the DEM effects act on the size data as on power.
  *
- * Residuals. psd: one row per measured size, z_k = (Q_k - Q_model(x_k)) /
- * sigma_k, passing being a fraction in [0, 1]. x50_um: one row, ln(x50 /
- * x50_model) / (sigma / x50). The measurement's level and error_log are
- * ln(x50 measured / x50 model) (psd: its measured x50 read log-linearly
- * between the points that bracket 0.5), with sigma_log the sigma of
- * passing there over the slope dQ/d ln x (first-order propagation, GUM,
- * JCGM 100:2008, §5.1.2).
+ * Rows. psd: one row per measured size, the residual Q_k - Q_model(x_k)
+ * with variance sigma_k^2, passing being a fraction in [0, 1]. x50_um: one
+ * row, ln(x50 / x50_model) with variance (sigma / x50)^2. Each row also
+ * carries the DEM's own error on it (size_dem): the one mode of the
+ * condition's rows, whitened across all of them by gap_white.c. The
+ * measurement's level and error_log are ln(x50 measured / x50 model)
+ * (psd: its measured x50 read log-linearly between the points that
+ * bracket 0.5), with sigma_log the sigma of passing there over the slope
+ * dQ/d ln x (first-order propagation, GUM, JCGM 100:2008, §5.1.2).
  *
- * Material. Given when the powder's breakage passes grind_powder_check;
- * otherwise the Vogel-Peukert f_mat and x W_m,min are fitted once, by
- * grind_fit_run (least squares in log parameters, docs/grinding.md#the-fit)
- * on the training size data against the raw DEM, shared by the whole set
- * and then held fixed for every candidate: the report says which. A
- * capture or sizing factor that trades off against them is then partly
- * absorbed, which the identifiability judgement shows (docs/gap.md).
+ * The material (given, or fitted once to the training size data) is
+ * gap_size_mat.c's.
  *
  * Invariants: the kinetics are core/grind's own (no equation here
  * restates them); a failing kinetics gives a fixed large residual, never
@@ -45,9 +42,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-
-#include "millsim/grind/grind_fit.h"
-#include "stats.h"
 
 /* The cache of a condition: the kinetics at all its grinding times for
  * the last SIZE_CACHE_N (active_factor, x_lim_um, cushion, material)
@@ -498,9 +492,11 @@ static int dem_index(const struct gap_size_cache *c, double t)
  * The DEM's own error on the model of *m: the change of the neutral
  * kinetics for rates 1 + delta x the simulated ones (dem_time), delta the
  * condition's calibrated relative error of its collision rates — per
- * size into sq (psd) and in ln x50 into *sx. Evaluated once, under the
- * neutral state, so that every candidate is weighed with the same sigma.
- * 0, or -1 (nothing written) when there is no such error.
+ * size into sq (psd) and in ln x50 into *sx, signed (the model at t (1 +
+ * delta) minus that at t): the one mode of the condition's size rows that
+ * gap_white.c whitens. Evaluated once, under the neutral state, so that
+ * every candidate is weighed with the same covariance. 0, or -1 (nothing
+ * written) when there is no such error.
  */
 static int size_dem(const struct gap_set *set, const struct gap_cond *cd,
                     const struct gap_measurement *m, double *sq, double *sx)
@@ -529,10 +525,10 @@ static int size_dem(const struct gap_set *set, const struct gap_cond *cd,
     for (size_t j = 0; sq && j < m->n_sizes; j++) {
         double a = grind_passing_at(r, &r->psd[i0], m->sizes_um[j]);
         double b = grind_passing_at(r, &r->psd[i1], m->sizes_um[j]);
-        sq[j] = isfinite(a) && isfinite(b) ? fabs(b - a) : 0.0;
+        sq[j] = isfinite(a) && isfinite(b) ? b - a : 0.0;
     }
     double x0 = r->psd[i0].x50_um, x1 = r->psd[i1].x50_um;
-    *sx = x0 > 0.0 && x1 > 0.0 ? fabs(log(x1 / x0)) : 0.0;
+    *sx = x0 > 0.0 && x1 > 0.0 ? log(x1 / x0) : 0.0;
     return 0;
 }
 
@@ -588,17 +584,17 @@ static double psd_x50(const struct gap_measurement *m, double *slope,
     return NAN;
 }
 
-size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
-                      const struct gap_measurement *m,
-                      const struct gap_state *s, double *z, struct gap_mres *r)
+size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
+                     const struct gap_measurement *m, const struct gap_state *s,
+                     double *e, double *d, double *u, struct gap_mres *r)
 {
     double q[GAP_PSD_MAX], sq[GAP_PSD_MAX], x50s = NAN, sx = 0.0, xm, sl;
     double *qp = m->observable == GAP_OBS_PSD ? q : NULL;
     int ok = gap_size_model(set, cd, m, s, qp, &x50s) == 0 && isfinite(x50s) &&
              x50s > 0.0;
-    /* The DEM's own error (size_dem), added in quadrature to the
-     * measurement's sigma (first-order propagation, GUM, JCGM 100:2008,
-     * §5.1.2). */
+    /* The DEM's own error (size_dem): the mode u of the rows, and in
+     * quadrature in the sigma of the level (first-order propagation, GUM,
+     * JCGM 100:2008, §5.1.2). */
     int dem = ok && size_dem(set, cd, m, qp ? sq : NULL, &sx) == 0;
 
     if (m->observable == GAP_OBS_X50) {
@@ -609,6 +605,7 @@ size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
         xm = psd_x50(m, &slope, &sqx);
         sl = isfinite(xm) && slope > 0.0 ? sqx / slope : 1.0;
     }
+    double sl0 = sl;
     if (dem)
         sl = hypot(sl, sx);
     double lr = ok && isfinite(xm) ? log(xm / x50s) : ok ? 0.0 : SIZE_FAIL_LOG;
@@ -619,14 +616,18 @@ size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
     r->measured = xm;
     r->floor2 = sl * sl;
     if (m->observable == GAP_OBS_X50) {
-        z[0] = lr / sl;
+        e[0] = lr;
+        d[0] = sl0 * sl0;
+        u[0] = dem ? sx : 0.0;
         r->nz = 1;
         return 1;
     }
-    for (size_t j = 0; j < m->n_sizes; j++)
-        z[j] = ok ? (m->passing[j] - q[j]) /
-                        hypot(m->sigma_passing[j], dem ? sq[j] : 0.0)
-                  : SIZE_FAIL_LOG / 0.01;
+    for (size_t j = 0; j < m->n_sizes; j++) {
+        /* a failed kinetics: a fixed large row, outside the mode */
+        e[j] = ok ? m->passing[j] - q[j] : SIZE_FAIL_LOG;
+        d[j] = ok ? m->sigma_passing[j] * m->sigma_passing[j] : 1e-4;
+        u[j] = ok && dem ? sq[j] : 0.0;
+    }
     r->nz = m->n_sizes;
     return m->n_sizes;
 }
@@ -645,200 +646,4 @@ void gap_size_pseudo(const struct gap_set *set, const struct gap_cond *cd,
     } else if (m->observable == GAP_OBS_PSD) {
         memcpy(m->passing, q, m->n_sizes * sizeof *q);
     }
-}
-
-/* One size measurement as a measurement of grind_fit (x50_um: a single
- * point, passing 0.5 at x50 with sigma 0.5 sigma/x50, the slope of a
- * distribution of unit width in ln x). */
-static void fit_meas(const struct gap_set *set, const struct gap_measurement *m,
-                     int cond, struct grind_fit_meas *f)
-{
-    memset(f, 0, sizeof *f);
-    f->condition = cond;
-    f->powder = set->powder;
-    f->t_s = m->t_grind_s;
-    if (m->observable == GAP_OBS_X50) {
-        f->n = 1;
-        f->sizes_um[0] = m->value;
-        f->passing[0] = 0.5;
-        f->sigma[0] = 0.5 * m->sigma / m->value;
-        return;
-    }
-    f->n = (int)m->n_sizes;
-    for (size_t j = 0; j < m->n_sizes; j++) {
-        f->sizes_um[j] = m->sizes_um[j];
-        f->passing[j] = m->passing[j];
-        f->sigma[j] = m->sigma_passing[j];
-    }
-}
-
-/* How well the fitted material (now in set->powder) fits the training
- * size data on the raw DEM: chi^2 of their residuals, whose sigmas carry
- * the DEM's own error as the diagnosis' do (gap_size_resid), and its
- * degrees of freedom (rows - 2 material parameters). */
-static void material_quality(const struct gap_set *set,
-                             const struct gap_cond *conds, const size_t *mc,
-                             const unsigned char *mask, struct gap_report *rep)
-{
-    struct gap_state s;
-    struct gap_mres r;
-    double z[GAP_PSD_MAX], chi2 = 0.0;
-    int rows = 0;
-
-    gap_state_neutral(&s);
-    for (size_t i = 0; i < set->n; i++) {
-        const struct gap_measurement *m = &set->m[i];
-        if (!gap_observable_is_size(m->observable) || !mask[i])
-            continue;
-        size_t nz = gap_size_resid(set, &conds[mc[i]], m, &s, z, &r);
-        for (size_t k = 0; k < nz; k++)
-            chi2 += z[k] * z[k];
-        rows += (int)nz;
-    }
-    rep->material_chi2 = chi2;
-    rep->material_dof = rows - 2;
-    rep->material_p = stats_chi2_sf(chi2, rows - 2);
-}
-
-ms_err gap_size_material(struct gap_set *set, const struct gap_cond *conds,
-                         const size_t *mc, const unsigned char *mask,
-                         struct gap_report *rep, char *msg, size_t msglen)
-{
-    struct grind_powder p;
-    struct grind_mill *mills = NULL;
-    struct grind_fit_meas *meas = NULL;
-    struct grind_fit_result fr;
-    size_t map[GRIND_FIT_MAX_CONDITIONS];
-    int nmills = 0, nmeas = 0;
-    char sub[256];
-    ms_err err = MS_OK;
-
-    rep->material = 0;
-    rep->f_mat_kg_per_j_m = rep->x_wmin_j_m_per_kg = NAN;
-    rep->f_mat_stderr = rep->x_wmin_stderr = NAN;
-    rep->material_correlation = NAN;
-    rep->material_chi2 = rep->material_p = NAN;
-    rep->material_dof = rep->material_poor = 0;
-    if (!gap_set_has_size(set))
-        return MS_OK;
-    if (!set->has_powder) {
-        snprintf(msg, msglen,
-                 "powder: a set with size measurements needs the powder "
-                 "they grind");
-        return MS_EINVAL;
-    }
-    p = set->powder;
-    if (grind_powder_check(&p, 1, sub, sizeof sub) == 0) {
-        rep->material = 1;
-        rep->f_mat_kg_per_j_m = p.breakage.f_mat_kg_per_j_m;
-        rep->x_wmin_j_m_per_kg = p.breakage.x_wmin_j_m_per_kg;
-        return MS_OK;
-    }
-    mills = calloc(GRIND_FIT_MAX_CONDITIONS, sizeof *mills);
-    meas = calloc(GRIND_FIT_MAX_MEAS, sizeof *meas);
-    if (mills == NULL || meas == NULL) {
-        err = MS_ENOMEM;
-        goto out;
-    }
-    for (size_t i = 0; i < set->n; i++) {
-        const struct gap_measurement *m = &set->m[i];
-        int c = 0;
-        if (!gap_observable_is_size(m->observable) || !mask[i])
-            continue;
-        while (c < nmills && map[c] != mc[i])
-            c++;
-        if (c == nmills) {
-            if (nmills == GRIND_FIT_MAX_CONDITIONS) {
-                snprintf(msg, msglen,
-                         "powder.breakage: to fit the material, at most %d "
-                         "conditions with size data (give breakage instead)",
-                         GRIND_FIT_MAX_CONDITIONS);
-                err = MS_EINVAL;
-                goto out;
-            }
-            map[nmills] = mc[i];
-            mills[nmills++] = conds[mc[i]].mill;
-        }
-        if (nmeas == GRIND_FIT_MAX_MEAS) {
-            snprintf(msg, msglen,
-                     "powder.breakage: to fit the material, at most %d size "
-                     "measurements (give breakage instead)",
-                     GRIND_FIT_MAX_MEAS);
-            err = MS_EINVAL;
-            goto out;
-        }
-        fit_meas(set, m, c, &meas[nmeas++]);
-    }
-    struct grind_fit_problem pr = {
-        .nconditions = nmills, .mills = mills, .nmeas = nmeas, .meas = meas};
-    if (grind_fit_run(&pr, &fr, sub, sizeof sub) != 0) {
-        snprintf(msg, msglen, "powder.breakage: not given and not fitted: %s",
-                 sub);
-        err = MS_EINVAL;
-        goto out;
-    }
-    set->powder.breakage.model = GRIND_VOGEL_PEUKERT;
-    set->powder.breakage.f_mat_kg_per_j_m = fr.f_mat_kg_per_j_m;
-    set->powder.breakage.x_wmin_j_m_per_kg = fr.x_wmin_j_m_per_kg;
-    rep->material = 2;
-    rep->f_mat_kg_per_j_m = fr.f_mat_kg_per_j_m;
-    rep->x_wmin_j_m_per_kg = fr.x_wmin_j_m_per_kg;
-    rep->f_mat_stderr = fr.f_mat_stderr;
-    rep->x_wmin_stderr = fr.x_wmin_stderr;
-    rep->material_correlation = fr.correlation;
-    material_quality(set, conds, mc, mask, rep);
-    rep->material_poor = fr.dof > 0 && rep->material_p < GAP_MATERIAL_P_POOR;
-out:
-    free(mills);
-    free(meas);
-    return err;
-}
-
-double gap_size_material_absorbs(const struct gap_ctx *c,
-                                 const struct gap_state *s)
-{
-    const struct gap_set *set = c->set;
-    struct grind_mill *mills = calloc(GRIND_FIT_MAX_CONDITIONS, sizeof *mills);
-    struct grind_fit_meas *meas = calloc(GRIND_FIT_MAX_MEAS, sizeof *meas);
-    struct gap_measurement *pm = malloc(sizeof *pm);
-    struct grind_fit_result fr;
-    size_t map[GRIND_FIT_MAX_CONDITIONS];
-    int nmills = 0, nmeas = 0;
-    char sub[256];
-    double out = NAN;
-
-    if (mills == NULL || meas == NULL || pm == NULL)
-        goto done;
-    for (size_t i = 0; i < set->n; i++) {
-        const struct gap_measurement *m = &set->m[i];
-        int k = 0;
-        if (!gap_observable_is_size(m->observable) || m->holdout == 1)
-            continue;
-        while (k < nmills && map[k] != c->mc[i])
-            k++;
-        if (k == nmills) {
-            if (nmills == GRIND_FIT_MAX_CONDITIONS)
-                goto done;
-            map[nmills] = c->mc[i];
-            mills[nmills++] = c->conds[c->mc[i]].mill;
-        }
-        if (nmeas == GRIND_FIT_MAX_MEAS)
-            goto done;
-        *pm = *m;
-        gap_size_pseudo(set, &c->conds[c->mc[i]], s, pm);
-        fit_meas(set, pm, k, &meas[nmeas++]);
-    }
-    if (nmeas == 0) {
-        out = INFINITY;
-        goto done;
-    }
-    struct grind_fit_problem pr = {
-        .nconditions = nmills, .mills = mills, .nmeas = nmeas, .meas = meas};
-    if (grind_fit_run(&pr, &fr, sub, sizeof sub) == 0)
-        out = fr.chi2;
-done:
-    free(mills);
-    free(meas);
-    free(pm);
-    return out;
 }

@@ -1,0 +1,153 @@
+/*
+ * test_gap_white.c — the whitening of the DEM's one mode per condition
+ * (core/gap/gap_white.c) against a direct solve: rows of covariance
+ * C = D + u u^T, D diagonal. The sequential (Kalman innovation) form and
+ * the symmetric Sherman-Morrison form both give |z|^2 = r^T C^-1 r, with
+ * C solved by Gaussian elimination with partial pivoting; a pure mode
+ * shift r = k u counts k^2 s / (1 + s), s = u^T D^-1 u (Golub and Van
+ * Loan, Matrix Computations, 4th ed., §2.1.4), where adding u_k^2 to each
+ * row's variance in quadrature would count sum k^2 u_k^2 / (d_k + u_k^2),
+ * up to n times more; and a subset of the rows (a held-out fold) whitened
+ * alone is r^T C^-1 r of that subset's own C.
+ */
+#include <math.h>
+#include <stdio.h>
+
+#include "check.h"
+#include "gap_int.h"
+
+#define N 12
+
+/* r^T C^-1 r for C = diag(d) + u u^T by Gaussian elimination. */
+static double direct(int n, const double *r, const double *d, const double *u)
+{
+    double a[N][N + 1], x[N];
+
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++)
+            a[i][j] = u[i] * u[j] + (i == j ? d[i] : 0.0);
+        a[i][n] = r[i];
+    }
+    for (int c = 0; c < n; c++) {
+        int p = c;
+        for (int i = c + 1; i < n; i++)
+            if (fabs(a[i][c]) > fabs(a[p][c]))
+                p = i;
+        for (int j = 0; j <= n; j++) {
+            double t = a[c][j];
+            a[c][j] = a[p][j];
+            a[p][j] = t;
+        }
+        for (int i = c + 1; i < n; i++) {
+            double f = a[i][c] / a[c][c];
+            for (int j = c; j <= n; j++)
+                a[i][j] -= f * a[c][j];
+        }
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        double v = a[i][n];
+        for (int j = i + 1; j < n; j++)
+            v -= a[i][j] * x[j];
+        x[i] = v / a[i][i];
+    }
+    double q = 0.0;
+    for (int i = 0; i < n; i++)
+        q += r[i] * x[i];
+    return q;
+}
+
+/* Sum of the squared sequential innovations of rows 0..n). */
+static double sequential(int n, const double *r, const double *d,
+                         const double *u)
+{
+    struct gap_white w;
+    double q = 0.0;
+
+    gap_white_init(&w);
+    for (int k = 0; k < n; k++) {
+        double z = gap_white_step(&w, r[k], d[k], u[k]);
+        q += z * z;
+    }
+    return q;
+}
+
+/* A condition's 3 psd of 4 sizes: passing sigmas 0.002-0.02, a DEM mode
+ * of the size of the noise and larger, residuals of both signs. */
+static void fixture(double *r, double *d, double *u)
+{
+    for (int k = 0; k < N; k++) {
+        double sg = 0.002 + 0.0015 * (double)((k * 7) % N);
+        d[k] = sg * sg;
+        u[k] = 0.01 * sin(0.7 * (double)k + 0.3) + 0.004;
+        r[k] = 0.013 * cos(1.3 * (double)k) - 0.5 * u[k];
+    }
+}
+
+static void test_direct(void)
+{
+    double r[N], d[N], u[N], z[N];
+
+    fixture(r, d, u);
+    double q = direct(N, r, d, u);
+    CHECK(q > 0.0);
+    CHECK_REL(sequential(N, r, d, u), q, 1e-12);
+    CHECK_REL(gap_white_sym(N, r, d, u, z), q, 1e-12);
+    /* and without a mode, the rows are r_k / sqrt(d_k) */
+    double u0[N] = {0.0}, q0 = 0.0;
+    for (int k = 0; k < N; k++)
+        q0 += r[k] * r[k] / d[k];
+    CHECK_REL(sequential(N, r, d, u0), q0, 1e-14);
+}
+
+static void test_mode_shift(void)
+{
+    double r[N], d[N], u[N], z[N], s = 0.0, quad = 0.0;
+    const double k = 3.0;
+
+    fixture(r, d, u);
+    for (int j = 0; j < N; j++) {
+        r[j] = k * u[j];
+        s += u[j] * u[j] / d[j];
+        quad += k * k * u[j] * u[j] / (d[j] + u[j] * u[j]);
+    }
+    double want = k * k * s / (1.0 + s);
+    CHECK_REL(sequential(N, r, d, u), want, 1e-12);
+    CHECK_REL(gap_white_sym(N, r, d, u, z), want, 1e-12);
+    CHECK_REL(direct(N, r, d, u), want, 1e-10);
+    /* a shift of k sigma of the mode costs less than k^2 (it is one
+     * deviate of N(0, 1) seen through noisy rows) ... */
+    CHECK(want < k * k);
+    /* ... where the quadrature form counts it per row: here more than
+     * twice, and more than k^2 */
+    printf("mode shift k = %g: s %.1f, whitened %.3f, quadrature %.3f, "
+           "no mode %.1f\n",
+           k, s, want, quad, k * k * s);
+    CHECK(quad > 2.0 * want);
+    CHECK(quad > k * k);
+}
+
+/* A fold's own rows: every third row held out, whitened alone, is the
+ * direct solve of those rows' C (the mask of gap_white_resid). */
+static void test_subset(void)
+{
+    double r[N], d[N], u[N], rs[N], ds[N], us[N];
+    int n = 0;
+
+    fixture(r, d, u);
+    for (int k = 0; k < N; k += 3) {
+        rs[n] = r[k];
+        ds[n] = d[k];
+        us[n] = u[k];
+        n++;
+    }
+    double qs = direct(n, rs, ds, us);
+    CHECK_REL(sequential(n, rs, ds, us), qs, 1e-12);
+}
+
+int main(void)
+{
+    RUN(test_direct);
+    RUN(test_mode_shift);
+    RUN(test_subset);
+    return check_report();
+}
