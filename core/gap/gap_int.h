@@ -235,6 +235,7 @@ struct gap_cond {
      * replicates) as core/grind takes them; has_mill 0 when not loaded. */
     int has_mill;
     struct grind_mill mill;
+    double mill_t_s; /* the summed measured windows of those replicates */
     /* The kinetics at the condition's grinding times for the last few
      * (active_factor, x_lim_um) asked (gap_size.c); NULL: none. Owned by
      * the diagnosis (gap_size_cache_free), shared by copies of the
@@ -298,17 +299,32 @@ int gap_size_model(const struct gap_set *set, const struct gap_cond *cd,
 struct gap_work;
 void gap_size_curves(struct gap_work *d);
 
+/* The DEM's error modes of a condition's size rows: [0] the level (all
+ * rates 1 + delta), [1..GAP_BANDS] the counting noise of each energy band
+ * of the spectra (gap_shape.c). */
+#define GAP_BANDS 3
+#define GAP_MODES (1 + GAP_BANDS)
+
 /*
  * The rows of size measurement *m under state s at *cd before whitening:
  * residual e[k] (measured - model), the measurement's variance d[k] and
- * the DEM's mode u[k] (the model's change for rates 1 + delta, 0 without
- * one; gap_white.c whitens them per condition); *r its level fields.
- * Returns the number of rows (at most GAP_PSD_MAX).
+ * the DEM's modes u[k GAP_MODES + j] (the model's change under mode j, 0
+ * without it; gap_white.c whitens them per condition); *r its level
+ * fields. Returns the number of rows (at most GAP_PSD_MAX).
  */
 struct gap_mres;
 size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
                      const struct gap_measurement *m, const struct gap_state *s,
                      double *e, double *d, double *u, struct gap_mres *r);
+
+/*
+ * The counting-noise bands of mill *m's spectra counted over t_s seconds
+ * (gap_shape.c top): out[b] a copy of *m with band b's rates raised by its
+ * relative Poisson error, rel[b] that error (0: an empty band, out[b]
+ * untouched). Returns the number of bands with counts (0 when t_s <= 0).
+ */
+int gap_shape_bands(const struct grind_mill *m, double t_s,
+                    struct grind_mill out[GAP_BANDS], double rel[GAP_BANDS]);
 
 /* *m made noise-free by state s at cd (keeping its sigmas). */
 void gap_size_pseudo(const struct gap_set *set, const struct gap_cond *cd,
@@ -371,18 +387,20 @@ size_t gap_meas_resid(const struct gap_ctx *c, size_t i,
 
 /* ------------------------------ the DEM's mode whitened (gap_white.c) */
 
-/* The sequential whitening of rows of covariance D + u u^T: the mean and
- * variance of the mode's coefficient given the rows so far. */
+/* The sequential whitening of rows of covariance D + U U^T (U n modes
+ * wide): the mean and covariance of the modes' coefficients given the
+ * rows so far. */
 struct gap_white {
-    double m, p;
+    int n;
+    double m[GAP_MODES], p[GAP_MODES][GAP_MODES];
 };
 
-/* Before the first row: mean 0, variance 1. */
-void gap_white_init(struct gap_white *w);
+/* Before the first row, n <= GAP_MODES modes: mean 0, covariance I. */
+void gap_white_init(struct gap_white *w, int n);
 
-/* Row of residual r, variance d and mode u: its whitened value (the
- * innovation over its sd), the state updated. */
-double gap_white_step(struct gap_white *w, double r, double d, double u);
+/* Row of residual r, variance d and modes h[0..n): its whitened value
+ * (the innovation over its sd), the state updated. */
+double gap_white_step(struct gap_white *w, double r, double d, const double *h);
 
 /* The symmetric whitening of n rows into z (Sherman-Morrison, gap_white.c
  * top); returns |z|^2 = r^T (D + u u^T)^-1 r. */

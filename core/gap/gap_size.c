@@ -22,8 +22,9 @@
  * Rows. psd: one row per measured size, the residual Q_k - Q_model(x_k)
  * with variance sigma_k^2, passing being a fraction in [0, 1]. x50_um: one
  * row, ln(x50 / x50_model) with variance (sigma / x50)^2. Each row also
- * carries the DEM's own error on it (size_dem): the one mode of the
- * condition's rows, whitened across all of them by gap_white.c. The
+ * carries the DEM's own error on it (size_dem): the modes of the
+ * condition's rows, its level and the counting noise of its spectrum's
+ * bands (gap_shape.c), whitened across all of them by gap_white.c. The
  * measurement's level and error_log are ln(x50 measured / x50 model)
  * (psd: its measured x50 read log-linearly between the points that
  * bracket 0.5), with sigma_log the sigma of passing there over the slope
@@ -78,6 +79,10 @@ struct gap_size_cache {
     int ntdem, dem_done, dem_ok;
     double tdem[GRIND_MAX_TIMES];
     struct grind_report dem_rep;
+    /* the shape modes (gap_shape.c): each band's kinetics at tdem */
+    int band_ok[GAP_BANDS];
+    double band_rel[GAP_BANDS];
+    struct grind_report band_rep[GAP_BANDS];
     struct size_axis ax[2];
 };
 
@@ -298,6 +303,7 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
             c->mill.power_normal_w += m.power_normal_w;
             c->mill.power_total_w += m.power_total_w;
         }
+        c->mill_t_s += res[r].measured_s;
         c->has_mill++;
     }
     for (size_t i = 0; i < nc; i++) {
@@ -332,7 +338,8 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
             k++;
         if (k == sc->ntimes && k < GRIND_MAX_TIMES)
             sc->t[sc->ntimes++] = m->t_grind_s;
-        for (int j = 0; j < 2 && dem_rel(c) > 0.0; j++) {
+        /* t for the shape modes, t (1 + delta) for the level */
+        for (int j = 0; j < 1 + (dem_rel(c) > 0.0); j++) {
             k = 0;
             while (k < sc->ntdem && sc->tdem[k] != tt[j])
                 k++;
@@ -488,48 +495,93 @@ static int dem_index(const struct gap_size_cache *c, double t)
     return -1;
 }
 
+/* The kinetics under the neutral state of cd's mill, the level mode's
+ * times and the shape modes' band mills (gap_shape.c), into c once. */
+static void dem_once(const struct gap_set *set, const struct gap_cond *cd,
+                     struct gap_size_cache *c)
+{
+    struct grind_mill *band = malloc(GAP_BANDS * sizeof *band);
+    struct grind_adjust adj;
+    struct gap_state s;
+    char msg[256];
+
+    c->dem_done = 1;
+    gap_state_neutral(&s);
+    adjust_of(&s, limit_factor, &adj);
+    c->dem_ok =
+        grind_run_adjusted(&set->powder, &cd->mill, &adj, c->tdem, c->ntdem,
+                           NAN, &c->dem_rep, msg, sizeof msg) == 0;
+    if (band == NULL || !c->dem_ok ||
+        gap_shape_bands(&cd->mill, cd->mill_t_s, band, c->band_rel) == 0)
+        goto out;
+    for (int b = 0; b < GAP_BANDS; b++)
+        c->band_ok[b] =
+            c->band_rel[b] > 0.0 &&
+            grind_run_adjusted(&set->powder, &band[b], &adj, c->tdem, c->ntdem,
+                               NAN, &c->band_rep[b], msg, sizeof msg) == 0;
+out:
+    free(band);
+}
+
+/* Mode j of kinetics r against the neutral r0 (time indices i1, i0): the
+ * change in passing at m's sizes into sq[k GAP_MODES + j] and in ln x50
+ * into sx[j]. */
+static void dem_mode(const struct grind_report *r0, int i0,
+                     const struct grind_report *r, int i1,
+                     const struct gap_measurement *m, int j, double *sq,
+                     double *sx)
+{
+    for (size_t k = 0; sq && k < m->n_sizes; k++) {
+        double a = grind_passing_at(r0, &r0->psd[i0], m->sizes_um[k]);
+        double b = grind_passing_at(r, &r->psd[i1], m->sizes_um[k]);
+        sq[k * GAP_MODES + j] = isfinite(a) && isfinite(b) ? b - a : 0.0;
+    }
+    double x0 = r0->psd[i0].x50_um, x1 = r->psd[i1].x50_um;
+    sx[j] = x0 > 0.0 && x1 > 0.0 ? log(x1 / x0) : 0.0;
+}
+
 /*
- * The DEM's own error on the model of *m: the change of the neutral
- * kinetics for rates 1 + delta x the simulated ones (dem_time), delta the
- * condition's calibrated relative error of its collision rates — per
- * size into sq (psd) and in ln x50 into *sx, signed (the model at t (1 +
- * delta) minus that at t): the one mode of the condition's size rows that
- * gap_white.c whitens. Evaluated once, under the neutral state, so that
- * every candidate is weighed with the same covariance. 0, or -1 (nothing
+ * The DEM's own error on the model of *m, per mode j (gap_int.h
+ * GAP_MODES) per size into sq[k GAP_MODES + j] (psd) and in ln x50 into
+ * sx[j], signed: the change of the neutral kinetics for mode 0, rates 1 +
+ * delta x the simulated ones (dem_time), delta the condition's calibrated
+ * relative error of its collision rates, and for mode 1 + b, band b's
+ * rates raised by their relative counting error (gap_shape.c); 0 where a
+ * mode is absent. The modes of the condition's size rows that gap_white.c
+ * whitens. Evaluated once, under the neutral state, so that every
+ * candidate is weighed with the same covariance. 0, or -1 (nothing
  * written) when there is no such error.
  */
 static int size_dem(const struct gap_set *set, const struct gap_cond *cd,
                     const struct gap_measurement *m, double *sq, double *sx)
 {
     struct gap_size_cache *c = cd->size_cache;
-    struct grind_adjust adj;
-    struct gap_state s;
-    char msg[256];
-    int i0, i1;
+    int i0, i1, any = 0;
 
-    if (c == NULL || !cd->has_mill || !set->has_powder || !(dem_rel(cd) > 0.0))
+    if (c == NULL || !cd->has_mill || !set->has_powder)
         return -1;
-    if (!c->dem_done) {
-        gap_state_neutral(&s);
-        adjust_of(&s, limit_factor, &adj);
-        c->dem_done = 1;
-        c->dem_ok =
-            grind_run_adjusted(&set->powder, &cd->mill, &adj, c->tdem, c->ntdem,
-                               NAN, &c->dem_rep, msg, sizeof msg) == 0;
-    }
+    if (!c->dem_done)
+        dem_once(set, cd, c);
     i0 = dem_index(c, m->t_grind_s);
-    i1 = dem_index(c, dem_time(m->t_grind_s, dem_rel(cd)));
-    if (!c->dem_ok || i0 < 0 || i1 < 0)
+    i1 = dem_rel(cd) > 0.0 ? dem_index(c, dem_time(m->t_grind_s, dem_rel(cd)))
+                           : -1;
+    if (!c->dem_ok || i0 < 0)
         return -1;
+    for (size_t k = 0; sq && k < m->n_sizes * GAP_MODES; k++)
+        sq[k] = 0.0;
+    for (int j = 0; j < GAP_MODES; j++)
+        sx[j] = 0.0;
     const struct grind_report *r = &c->dem_rep;
-    for (size_t j = 0; sq && j < m->n_sizes; j++) {
-        double a = grind_passing_at(r, &r->psd[i0], m->sizes_um[j]);
-        double b = grind_passing_at(r, &r->psd[i1], m->sizes_um[j]);
-        sq[j] = isfinite(a) && isfinite(b) ? b - a : 0.0;
+    if (i1 >= 0) {
+        dem_mode(r, i0, r, i1, m, 0, sq, sx);
+        any = 1;
     }
-    double x0 = r->psd[i0].x50_um, x1 = r->psd[i1].x50_um;
-    *sx = x0 > 0.0 && x1 > 0.0 ? log(x1 / x0) : 0.0;
-    return 0;
+    for (int b = 0; b < GAP_BANDS; b++)
+        if (c->band_ok[b]) {
+            dem_mode(r, i0, &c->band_rep[b], i0, m, 1 + b, sq, sx);
+            any = 1;
+        }
+    return any ? 0 : -1;
 }
 
 /* size_at without a cache. */
@@ -588,14 +640,15 @@ size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
                      const struct gap_measurement *m, const struct gap_state *s,
                      double *e, double *d, double *u, struct gap_mres *r)
 {
-    double q[GAP_PSD_MAX], sq[GAP_PSD_MAX], x50s = NAN, sx = 0.0, xm, sl;
+    double q[GAP_PSD_MAX], sq[GAP_PSD_MAX * GAP_MODES], sx[GAP_MODES];
+    double x50s = NAN, xm, sl;
     double *qp = m->observable == GAP_OBS_PSD ? q : NULL;
     int ok = gap_size_model(set, cd, m, s, qp, &x50s) == 0 && isfinite(x50s) &&
              x50s > 0.0;
-    /* The DEM's own error (size_dem): the mode u of the rows, and in
-     * quadrature in the sigma of the level (first-order propagation, GUM,
-     * JCGM 100:2008, §5.1.2). */
-    int dem = ok && size_dem(set, cd, m, qp ? sq : NULL, &sx) == 0;
+    /* The DEM's own error (size_dem): the modes u of the rows, and in
+     * quadrature in the sigma of the level (first-order propagation of
+     * independent modes, GUM, JCGM 100:2008, §5.1.2). */
+    int dem = ok && size_dem(set, cd, m, qp ? sq : NULL, sx) == 0;
 
     if (m->observable == GAP_OBS_X50) {
         xm = m->value;
@@ -606,8 +659,8 @@ size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
         sl = isfinite(xm) && slope > 0.0 ? sqx / slope : 1.0;
     }
     double sl0 = sl;
-    if (dem)
-        sl = hypot(sl, sx);
+    for (int j = 0; dem && j < GAP_MODES; j++)
+        sl = hypot(sl, sx[j]);
     double lr = ok && isfinite(xm) ? log(xm / x50s) : ok ? 0.0 : SIZE_FAIL_LOG;
     r->level = lr;
     r->sigma_log = sl;
@@ -618,7 +671,8 @@ size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
     if (m->observable == GAP_OBS_X50) {
         e[0] = lr;
         d[0] = sl0 * sl0;
-        u[0] = dem ? sx : 0.0;
+        for (int j = 0; j < GAP_MODES; j++)
+            u[j] = dem ? sx[j] : 0.0;
         r->nz = 1;
         return 1;
     }
@@ -626,7 +680,8 @@ size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
         /* a failed kinetics: a fixed large row, outside the mode */
         e[j] = ok ? m->passing[j] - q[j] : SIZE_FAIL_LOG;
         d[j] = ok ? m->sigma_passing[j] * m->sigma_passing[j] : 1e-4;
-        u[j] = ok && dem ? sq[j] : 0.0;
+        for (int k = 0; k < GAP_MODES; k++)
+            u[j * GAP_MODES + k] = ok && dem ? sq[j * GAP_MODES + k] : 0.0;
     }
     r->nz = m->n_sizes;
     return m->n_sizes;

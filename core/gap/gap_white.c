@@ -1,36 +1,40 @@
 /*
- * gap_white.c — the DEM's own error on the size data as one mode per
+ * gap_white.c — the DEM's own error on the size data as a few modes per
  * condition (docs/gap.md#size-distributions), whitened.
  *
  * The model of a condition's size rows (every psd size and x50 of all its
- * grinding times) is the kinetics on one DEM run's spectra, whose level
- * is uncertain by one relative shift delta of the collision rates
- * (delta ~ N(0, 1) in units of the condition's calibrated error; u_k the
- * change of row k's model for a shift of one such unit, gap_size.c's
- * size_dem). The covariance of the condition's residuals r is then
+ * grinding times) is the kinetics on one DEM run's spectra, which are
+ * uncertain in level, by one relative shift delta of the collision rates
+ * (mode 0, in units of the condition's calibrated error; gap_size.c's
+ * size_dem), and in shape, by the counting noise of each energy band of
+ * the spectrum (modes 1..GAP_BANDS, gap_shape.c): coefficients a_j ~
+ * N(0, 1), independent, U's column j the change of each row's model for
+ * one unit of a_j. The covariance of the condition's residuals r is then
  *
- *     C = D + u u^T,   D = diag(d_k) the measurements' variances,
+ *     C = D + U U^T,   D = diag(d_k) the measurements' variances,
  *
- * correlated inputs in the sense of GUM (JCGM 100:2008, §5.2), not n
- * independent errors added in quadrature (which counts one mode n times).
- * chi^2 = r^T C^-1 r, by the Sherman-Morrison formula (Golub and Van
- * Loan, Matrix Computations, 4th ed., §2.1.4):
+ * correlated inputs in the sense of GUM (JCGM 100:2008, §5.2), not
+ * independent errors added in quadrature per row (which counts one mode up
+ * to n times). chi^2 = r^T C^-1 r, by the Woodbury identity (Golub and Van
+ * Loan, Matrix Computations, 4th ed., §2.1.4; Sherman-Morrison for one
+ * mode):
  *
- *     C^-1 = D^-1 - D^-1 u u^T D^-1 / (1 + s),   s = u^T D^-1 u.
+ *     C^-1 = D^-1 - D^-1 U (I + U^T D^-1 U)^-1 U^T D^-1.
  *
  * The residuals are whitened row by row in the sequential (innovation)
- * form of a Kalman filter on delta (prior mean 0, variance 1): for row k,
+ * form of a Kalman filter on a (prior mean 0, covariance I): for row k of
+ * modes h = U's row k,
  *
- *     S_k = d_k + u_k^2 P,   z_k = (r_k - u_k m) / sqrt(S_k),
- *     K = P u_k / S_k,        m += K (r_k - u_k m),   P -= K u_k P,
+ *     S_k = d_k + h^T P h,   z_k = (r_k - h^T m) / sqrt(S_k),
+ *     g = P h,   m += g (r_k - h^T m) / S_k,   P -= g g^T / S_k,
  *
  * so sum z_k^2 = r^T C^-1 r (the prediction-error decomposition of a
  * Gaussian likelihood; Harvey, Forecasting, Structural Time Series
  * Models and the Kalman Filter, 1989, ch. 3), z = L^-1 r with C = L L^T
- * lower triangular. A pure mode shift r = k u counts k^2 s / (1 + s).
- * gap_white_sym is the symmetric form z = z0 - alpha w (w^T z0), w =
- * D^-1/2 u, z0 = D^-1/2 r, alpha = (1 - 1/sqrt(1 + s)) / s, with the
- * same |z|^2 (the test's cross-check).
+ * lower triangular. A pure shift r = k u of one mode counts k^2 s / (1 +
+ * s). gap_white_sym is the symmetric form for one mode, z = z0 - alpha w
+ * (w^T z0), w = D^-1/2 u, z0 = D^-1/2 r, alpha = (1 - 1/sqrt(1 + s)) / s,
+ * s = u^T D^-1 u, with the same |z|^2 (the test's cross-check).
  *
  * Invariants: the rows of measurement i are whitened given the earlier
  * rows (index order) of its condition that are in the context's wmask
@@ -43,23 +47,35 @@
 
 #include <math.h>
 
-void gap_white_init(struct gap_white *w)
+void gap_white_init(struct gap_white *w, int n)
 {
-    w->m = 0.0;
-    w->p = 1.0;
+    w->n = n < GAP_MODES ? n : GAP_MODES;
+    for (int i = 0; i < GAP_MODES; i++) {
+        w->m[i] = 0.0;
+        for (int j = 0; j < GAP_MODES; j++)
+            w->p[i][j] = i == j ? 1.0 : 0.0;
+    }
 }
 
-double gap_white_step(struct gap_white *w, double r, double d, double u)
+double gap_white_step(struct gap_white *w, double r, double d, const double *h)
 {
-    double S = d + u * u * w->p;
-    double e = r - u * w->m;
+    double g[GAP_MODES], S = d, e = r;
+    int any = 0;
 
+    for (int i = 0; i < w->n; i++) {
+        g[i] = 0.0;
+        for (int j = 0; j < w->n; j++)
+            g[i] += w->p[i][j] * h[j];
+        S += h[i] * g[i];
+        e -= h[i] * w->m[i];
+        any |= h[i] != 0.0;
+    }
     if (!(S > 0.0))
         return 0.0;
-    if (u != 0.0) {
-        double k = w->p * u / S;
-        w->m += k * e;
-        w->p -= k * u * w->p;
+    for (int i = 0; any && i < w->n; i++) {
+        w->m[i] += g[i] * e / S;
+        for (int j = 0; j < w->n; j++)
+            w->p[i][j] -= g[i] * g[j] / S;
     }
     return e / sqrt(S);
 }
@@ -99,25 +115,25 @@ size_t gap_white_resid(const struct gap_ctx *c, size_t i,
 {
     const struct gap_set *set = c->set;
     const struct gap_cond *cd = &c->conds[c->mc[i]];
-    double e[GAP_PSD_MAX], d[GAP_PSD_MAX], u[GAP_PSD_MAX];
+    double e[GAP_PSD_MAX], d[GAP_PSD_MAX], u[GAP_PSD_MAX * GAP_MODES];
     struct gap_white w;
     struct gap_mres rj;
     size_t n = gap_size_rows(set, cd, &set->m[i], s, e, d, u, r);
     int mode = 0;
 
-    gap_white_init(&w);
-    for (size_t k = 0; k < n; k++)
+    gap_white_init(&w, GAP_MODES);
+    for (size_t k = 0; k < n * GAP_MODES; k++)
         mode |= u[k] != 0.0;
-    /* A measurement without the mode is independent of the others. */
+    /* A measurement without the modes is independent of the others. */
     for (size_t j = 0; mode && j < i; j++) {
-        double ej[GAP_PSD_MAX], dj[GAP_PSD_MAX], uj[GAP_PSD_MAX];
+        double ej[GAP_PSD_MAX], dj[GAP_PSD_MAX], uj[GAP_PSD_MAX * GAP_MODES];
         if (!white_with(c, j, i))
             continue;
         size_t nj = gap_size_rows(set, cd, &set->m[j], s, ej, dj, uj, &rj);
         for (size_t k = 0; k < nj; k++)
-            gap_white_step(&w, ej[k], dj[k], uj[k]);
+            gap_white_step(&w, ej[k], dj[k], &uj[k * GAP_MODES]);
     }
     for (size_t k = 0; k < n; k++)
-        z[k] = gap_white_step(&w, e[k], d[k], u[k]);
+        z[k] = gap_white_step(&w, e[k], d[k], &u[k * GAP_MODES]);
     return n;
 }

@@ -1,14 +1,17 @@
 /*
- * test_gap_white.c — the whitening of the DEM's one mode per condition
+ * test_gap_white.c — the whitening of the DEM's modes per condition
  * (core/gap/gap_white.c) against a direct solve: rows of covariance
- * C = D + u u^T, D diagonal. The sequential (Kalman innovation) form and
- * the symmetric Sherman-Morrison form both give |z|^2 = r^T C^-1 r, with
+ * C = D + U U^T, D diagonal, U one mode (the level) or GAP_MODES (the
+ * level and the spectrum's counting bands, gap_shape.c). The sequential
+ * (Kalman innovation) form and, for one mode, the symmetric
+ * Sherman-Morrison form give |z|^2 = r^T C^-1 r, with
  * C solved by Gaussian elimination with partial pivoting; a pure mode
  * shift r = k u counts k^2 s / (1 + s), s = u^T D^-1 u (Golub and Van
  * Loan, Matrix Computations, 4th ed., §2.1.4), where adding u_k^2 to each
  * row's variance in quadrature would count sum k^2 u_k^2 / (d_k + u_k^2),
  * up to n times more; and a subset of the rows (a held-out fold) whitened
- * alone is r^T C^-1 r of that subset's own C.
+ * alone is r^T C^-1 r of that subset's own C (Woodbury's identity for
+ * several modes, the same reference).
  */
 #include <math.h>
 #include <stdio.h>
@@ -18,14 +21,19 @@
 
 #define N 12
 
-/* r^T C^-1 r for C = diag(d) + u u^T by Gaussian elimination. */
-static double direct(int n, const double *r, const double *d, const double *u)
+/* r^T C^-1 r for C = diag(d) + U U^T, U[k][0..nm) row k's modes, by
+ * Gaussian elimination. */
+static double direct_modes(int n, int nm, const double *r, const double *d,
+                           const double (*U)[GAP_MODES])
 {
     double a[N][N + 1], x[N];
 
     for (int i = 0; i < n; i++) {
-        for (int j = 0; j < n; j++)
-            a[i][j] = u[i] * u[j] + (i == j ? d[i] : 0.0);
+        for (int j = 0; j < n; j++) {
+            a[i][j] = i == j ? d[i] : 0.0;
+            for (int q = 0; q < nm; q++)
+                a[i][j] += U[i][q] * U[j][q];
+        }
         a[i][n] = r[i];
     }
     for (int c = 0; c < n; c++) {
@@ -56,19 +64,44 @@ static double direct(int n, const double *r, const double *d, const double *u)
     return q;
 }
 
-/* Sum of the squared sequential innovations of rows 0..n). */
-static double sequential(int n, const double *r, const double *d,
-                         const double *u)
+/* The one-mode U of u. */
+static void one_mode(int n, const double *u, double (*U)[GAP_MODES])
+{
+    for (int k = 0; k < n; k++)
+        for (int q = 0; q < GAP_MODES; q++)
+            U[k][q] = q == 0 ? u[k] : 0.0;
+}
+
+static double direct(int n, const double *r, const double *d, const double *u)
+{
+    double U[N][GAP_MODES];
+
+    one_mode(n, u, U);
+    return direct_modes(n, 1, r, d, (const double(*)[GAP_MODES])U);
+}
+
+/* Sum of the squared sequential innovations of rows 0..n) with nm modes. */
+static double sequential_modes(int n, int nm, const double *r, const double *d,
+                               const double (*U)[GAP_MODES])
 {
     struct gap_white w;
     double q = 0.0;
 
-    gap_white_init(&w);
+    gap_white_init(&w, nm);
     for (int k = 0; k < n; k++) {
-        double z = gap_white_step(&w, r[k], d[k], u[k]);
+        double z = gap_white_step(&w, r[k], d[k], U[k]);
         q += z * z;
     }
     return q;
+}
+
+static double sequential(int n, const double *r, const double *d,
+                         const double *u)
+{
+    double U[N][GAP_MODES];
+
+    one_mode(n, u, U);
+    return sequential_modes(n, 1, r, d, (const double(*)[GAP_MODES])U);
 }
 
 /* A condition's 3 psd of 4 sizes: passing sigmas 0.002-0.02, a DEM mode
@@ -144,10 +177,58 @@ static void test_subset(void)
     CHECK_REL(sequential(n, rs, ds, us), qs, 1e-12);
 }
 
+/* The level and GAP_BANDS band modes: each band's mode a smooth bump
+ * over the sizes of each of the 3 times (of both signs, overlapping), the
+ * level the mode of the fixture. The sequential form with all modes is the
+ * direct solve of D + U U^T, over all rows and over a fold's own rows,
+ * and adding modes only lowers r^T C^-1 r (C grows). */
+static void test_modes(void)
+{
+    double r[N], d[N], u[N], U[N][GAP_MODES], rs[N], ds[N], Us[N][GAP_MODES];
+    int n = 0;
+
+    fixture(r, d, u);
+    for (int k = 0; k < N; k++) {
+        double x = (double)(k % 4) / 3.0; /* place among a psd's 4 sizes */
+        U[k][0] = u[k];
+        for (int b = 1; b < GAP_MODES; b++) {
+            double c = (double)(b - 1) / (GAP_MODES - 2);
+            U[k][b] = 0.006 * (b % 2 ? 1.0 : -0.7) *
+                      exp(-(x - c) * (x - c) / 0.2) * (1.0 + 0.3 * (k / 4));
+        }
+    }
+    const double(*Uc)[GAP_MODES] = (const double(*)[GAP_MODES])U;
+    double q = direct_modes(N, GAP_MODES, r, d, Uc);
+    CHECK(q > 0.0);
+    CHECK_REL(sequential_modes(N, GAP_MODES, r, d, Uc), q, 1e-12);
+    double ql = direct(N, r, d, u);
+    CHECK(q < ql);
+    for (int k = 1; k < N; k += 2) {
+        rs[n] = r[k];
+        ds[n] = d[k];
+        for (int b = 0; b < GAP_MODES; b++)
+            Us[n][b] = U[k][b];
+        n++;
+    }
+    const double(*Usc)[GAP_MODES] = (const double(*)[GAP_MODES])Us;
+    CHECK_REL(sequential_modes(n, GAP_MODES, rs, ds, Usc),
+              direct_modes(n, GAP_MODES, rs, ds, Usc), 1e-12);
+    /* a pure shift of a band mode, r = k U_b with the other modes present,
+     * costs at most k^2 (C >= D + U_b U_b^T) */
+    for (int j = 0; j < N; j++)
+        r[j] = 3.0 * U[j][2];
+    double qb = sequential_modes(N, GAP_MODES, r, d, Uc);
+    CHECK_REL(qb, direct_modes(N, GAP_MODES, r, d, Uc), 1e-12);
+    CHECK(qb < 9.0);
+    printf("%d modes: chi2 %.4f (level only %.4f); band shift k = 3: %.3f\n",
+           GAP_MODES, q, ql, qb);
+}
+
 int main(void)
 {
     RUN(test_direct);
     RUN(test_mode_shift);
     RUN(test_subset);
+    RUN(test_modes);
     return check_report();
 }
