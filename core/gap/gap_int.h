@@ -320,10 +320,12 @@ size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
 /*
  * The counting-noise bands of mill *m's spectra counted over t_s seconds
  * (gap_shape.c top): out[b] a copy of *m with band b's rates raised by its
- * relative Poisson error, rel[b] that error (0: an empty band, out[b]
- * untouched). Returns the number of bands with counts (0 when t_s <= 0).
+ * relative counting error, Poisson's scaled by the dispersion that the
+ * level's relative error level_rel shows (0: Poisson), rel[b] that error
+ * (0: an empty band, out[b] untouched). Returns the number of bands with
+ * counts (0 when t_s <= 0).
  */
-int gap_shape_bands(const struct grind_mill *m, double t_s,
+int gap_shape_bands(const struct grind_mill *m, double t_s, double level_rel,
                     struct grind_mill out[GAP_BANDS], double rel[GAP_BANDS]);
 
 /* *m made noise-free by state s at cd (keeping its sigmas). */

@@ -18,10 +18,18 @@
  * share. Equal shares of the count instead would put every breaking
  * event into the top band.
  *
+ * Collisions are not independent events (a medium's contacts cluster in
+ * cascades), so the seeds scatter more than Poisson: the level's
+ * calibrated relative error e_L (batch means, gap_conds_load) against
+ * Poisson's 1 / sqrt(N) of the whole spectrum gives the dispersion
+ * kappa = max(1, e_L sqrt(N)) (the index of dispersion of an
+ * overdispersed count, Cox and Lewis, The Statistical Analysis of Series
+ * of Events, Methuen, 1966), taken to hold in every band: band b's relative
+ * error is kappa / sqrt(N_b). On the 0.1 s windows of the doors tests
+ * kappa is about 4.
+ *
  * Invariants: band copies differ from the mill only in their own bins'
- * rates; a mill without counts (or t_s <= 0) has no bands. The excess of
- * the seeds' scatter over Poisson (the batch-means error of the level) is
- * mode 0's, not these.
+ * rates; a mill without counts (or t_s <= 0) has no bands.
  */
 #include "gap_int.h"
 
@@ -36,11 +44,11 @@ static double bin_energy(const struct grind_mill *m, int k)
     return lo > 0.0 && hi > 0.0 ? sqrt(lo * hi) : hi;
 }
 
-int gap_shape_bands(const struct grind_mill *m, double t_s,
+int gap_shape_bands(const struct grind_mill *m, double t_s, double level_rel,
                     struct grind_mill out[GAP_BANDS], double rel[GAP_BANDS])
 {
     double n[MS_SPECTRUM_BINS], w[MS_SPECTRUM_BINS], nb[GAP_BANDS] = {0.0};
-    double wsum = 0.0, acc = 0.0;
+    double wsum = 0.0, acc = 0.0, ntot = 0.0, kappa;
     int band[MS_SPECTRUM_BINS], nbands = 0;
 
     for (int b = 0; b < GAP_BANDS; b++)
@@ -53,7 +61,9 @@ int gap_shape_bands(const struct grind_mill *m, double t_s,
             n[k] += m->collisions_per_s[q][k] * t_s;
         w[k] = n[k] * bin_energy(m, k);
         wsum += w[k];
+        ntot += n[k];
     }
+    kappa = level_rel > 0.0 ? fmax(1.0, level_rel * sqrt(ntot)) : 1.0;
     if (!(wsum > 0.0))
         return 0;
     for (int k = 0; k < MS_SPECTRUM_BINS; k++) {
@@ -65,7 +75,7 @@ int gap_shape_bands(const struct grind_mill *m, double t_s,
     for (int b = 0; b < GAP_BANDS; b++) {
         if (!(nb[b] > 0.0))
             continue;
-        rel[b] = 1.0 / sqrt(nb[b]);
+        rel[b] = kappa / sqrt(nb[b]);
         out[b] = *m;
         for (int k = 0; k < MS_SPECTRUM_BINS; k++)
             for (int q = 0; q < GRIND_NCONTACT && band[k] == b; q++)

@@ -512,7 +512,8 @@ static void dem_once(const struct gap_set *set, const struct gap_cond *cd,
         grind_run_adjusted(&set->powder, &cd->mill, &adj, c->tdem, c->ntdem,
                            NAN, &c->dem_rep, msg, sizeof msg) == 0;
     if (band == NULL || !c->dem_ok ||
-        gap_shape_bands(&cd->mill, cd->mill_t_s, band, c->band_rel) == 0)
+        gap_shape_bands(&cd->mill, cd->mill_t_s, dem_rel(cd), band,
+                        c->band_rel) == 0)
         goto out;
     for (int b = 0; b < GAP_BANDS; b++)
         c->band_ok[b] =
