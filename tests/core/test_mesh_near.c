@@ -66,22 +66,6 @@ static void start_point(int kind, double a, double hz, double r, double p[3])
     p[2] = uniform() < 0.5 ? z : -z;
 }
 
-/* Free a hand-built dem of this test: the mesh fields the calls fill. */
-static void free_one(struct dem *d)
-{
-    free(d->xj);
-    free(d->mstart);
-    free(d->mlist);
-    free(d->mnear);
-    free(d->mpl);
-    free(d->msr);
-    free(d->mlb);
-    free(d->mband);
-    free(d->mnn);
-    free(d->mref);
-    free(d);
-}
-
 /* Is medium i's near list (cand, nn entries), just refreshed at its
  * position, the one a full pass over its candidates takes
  * (core/dem/dem_mesh_near.c: the same cut, the same tests)? */
@@ -157,9 +141,10 @@ static void rolling_band(struct dem *d, double a, double hz, long cnt[3])
     }
 }
 
-static void test_near_lists(void)
+/* The bench's cylinder, 52 x 52 mm, as a 4096-segment mesh in *m, and its
+ * grid for media of radius r, with the smooth surface as a job has it. */
+static struct mesh_grid *cylinder_grid(struct ms_mesh *m, double r)
 {
-    /* the bench's cylinder, 52 x 52 mm, as a 4096-segment mesh */
     struct ms_spec s;
     CHECK(ms_spec_defaults(&s, "emax", msg, sizeof msg) == MS_OK);
     s.speed_rpm = 800;
@@ -176,26 +161,132 @@ static void test_near_lists(void)
         for (int c = 0; c < 3; c++)
             memcpy(&soup[9 * t + 3 * c], &sf.xyz[3 * sf.tri[3 * t + c]],
                    3 * sizeof(double));
-    struct ms_mesh m;
-    CHECK(ms_mesh_build(soup, sf.nt, &m, msg, sizeof msg) == MS_OK);
+    CHECK(ms_mesh_build(soup, sf.nt, m, msg, sizeof msg) == MS_OK);
     free(soup);
     ms_surface_free(&sf);
     struct ms_chamber ch = s.chamber;
     ch.shape = MS_SHAPE_MESH;
-    ch.mesh = &m;
+    ch.mesh = m;
     ch.mesh_scale = 1.0;
     ch.mesh_axis = 2;
     for (int k = 0; k < 3; k++)
         ch.mesh_center[k] = 0.0;
-    const double r = 2.5e-3, a = 0.026, hz = 0.026;
     ms_err err;
     struct mesh_grid *g =
         mesh_grid_new(&ch, MESH_REACH * r, &err, msg, sizeof msg);
     CHECK(g != NULL);
+    if (g)
+        CHECK(mesh_smooth_build(g, m, r) == 0);
+    return g;
+}
+
+/* What the walks of test_near_lists count. */
+struct walk_tally {
+    long missing, unordered, near_sum, cand_sum, hits;
+    long refreshes, calls, folded, outside, centre_sum;
+    long band[3], relisted, relist_bad;
+};
+
+/* One step's checks of medium i's near list (cand, nn entries) at its
+ * position, into *w: in the candidates' order, every triangle of the mesh
+ * within r in it (itself or as its plane patch), a listed patch with the
+ * medium projecting inside it, and the plane band's verdicts. */
+static void near_step_check(const struct dem *d, int i, const int *cand, int nn,
+                            struct walk_tally *w)
+{
+    const struct mesh_grid *g = d->p.geom.mesh;
+    const double *p = &d->xj[3 * i];
+    int c0 = d->mstart[i], nc = d->mstart[i + 1] - c0;
+    if (i % 4 == 0) { /* the side wall: the fine direction */
+        w->near_sum += nn;
+        w->cand_sum += nc;
+    }
+    /* in the candidates' order: a subsequence of them */
+    int e = 0;
+    for (int k = 0; k < nn; k++) {
+        while (e < nc && d->mlist[c0 + e] != cand[k])
+            e++;
+        if (e == nc)
+            w->unordered++;
+        e++;
+    }
+    if (i % 4 == 3)
+        w->centre_sum += nn;
+    /* the plane band: an entry it leaves out fails the step's plane test
+     * here (find_hits in core/dem/dem_mesh.c) */
+    band_count(d, i, cand, nn, w->band);
+    /* every triangle of the mesh within r is in it, itself or as its
+     * plane patch */
+    for (int t = 0; t < g->nt; t++) {
+        if (!mtri_within(&g->t[t], p, d->r))
+            continue;
+        w->hits++;
+        int in = 0;
+        for (int k = 0; k < nn && !in; k++)
+            in = cand[k] == t ||
+                 (g->t[t].patch >= 0 && cand[k] == -1 - g->t[t].patch);
+        w->missing += !in;
+    }
+    /* a listed plane patch: the medium projects into one of its triangles
+     * (brute force), so it touches the patch only in its face, which is
+     * what the step tests */
+    for (int k = 0; k < nn; k++) {
+        if (cand[k] >= 0)
+            continue;
+        w->folded++;
+        int in = 0;
+        for (int t = 0; t < g->nt && !in; t++) {
+            const struct mtri *u = &g->t[t];
+            in = u->patch == -1 - cand[k] && vdot(u->m[0], p) <= u->eo[0] &&
+                 vdot(u->m[1], p) <= u->eo[1] && vdot(u->m[2], p) <= u->eo[2];
+        }
+        w->outside += !in;
+    }
+}
+
+/* Medium i's random walk of steps small steps of stride, kept within
+ * skin/2 of xb (where its candidates were taken), each checked by
+ * near_step_check; a refresh must take the list a full pass takes. */
+static void near_walk(struct dem *d, int i, const double xb[3], int steps,
+                      double stride, struct walk_tally *w)
+{
+    double *p = &d->xj[3 * i];
+    double prev[3] = {NAN, NAN, NAN};
+    const double half = 0.5 * d->skin;
+    for (int st = 0; st < steps; st++) {
+        /* a random step, kept within skin/2 of the rebuild's point */
+        double q[3];
+        for (int k = 0; k < 3; k++)
+            q[k] = p[k] + stride * (2.0 * uniform() - 1.0);
+        double dd = 0.0;
+        for (int k = 0; k < 3; k++)
+            dd += (q[k] - xb[k]) * (q[k] - xb[k]);
+        if (dd < 0.98 * half * half)
+            memcpy(p, q, sizeof q);
+        const int *cand;
+        int nn = dem_mesh_near(d, i, &cand);
+        w->calls++;
+        if (memcmp(prev, &d->mref[3 * i], sizeof prev) != 0) {
+            w->refreshes++;
+            /* a refresh that skipped candidates by their distance bounds
+             * (mlb) took the list a full pass would take */
+            if (relist_ok(d, i, cand, nn))
+                w->relisted++;
+            else
+                w->relist_bad++;
+        }
+        memcpy(prev, &d->mref[3 * i], sizeof prev);
+        near_step_check(d, i, cand, nn, w);
+    }
+}
+
+static void test_near_lists(void)
+{
+    const double r = 2.5e-3, a = 0.026, hz = 0.026;
+    struct ms_mesh m;
+    struct mesh_grid *g = cylinder_grid(&m, r);
     if (!g)
         return;
-    /* the smooth surface and the plane patches, as a job has them */
-    CHECK(mesh_smooth_build(g, &m, r) == 0);
 
     enum { N = 48, STEPS = 120 };
     struct dem *d = calloc(1, sizeof *d);
@@ -211,120 +302,45 @@ static void test_near_lists(void)
     memcpy(xb, d->xj, sizeof xb);
     CHECK(dem_mesh_candidates(d) == MS_OK);
 
-    long missing = 0, unordered = 0, near_sum = 0, cand_sum = 0, hits = 0;
-    long refreshes = 0, calls = 0, folded = 0, outside = 0, centre_sum = 0;
-    long band[3] = {0, 0, 0}, relisted = 0, relist_bad = 0;
-    const double half = 0.5 * d->skin, stride = d->skin / 40.0;
-    for (int i = 0; i < N; i++) {
-        double *p = &d->xj[3 * i];
-        double prev[3] = {NAN, NAN, NAN};
-        for (int st = 0; st < STEPS; st++) {
-            /* a random step, kept within skin/2 of the rebuild's point */
-            double q[3];
-            for (int k = 0; k < 3; k++)
-                q[k] = p[k] + stride * (2.0 * uniform() - 1.0);
-            double dd = 0.0;
-            for (int k = 0; k < 3; k++)
-                dd += (q[k] - xb[3 * i + k]) * (q[k] - xb[3 * i + k]);
-            if (dd < 0.98 * half * half)
-                memcpy(p, q, sizeof q);
-            const int *cand;
-            int nn = dem_mesh_near(d, i, &cand);
-            calls++;
-            if (memcmp(prev, &d->mref[3 * i], sizeof prev) != 0) {
-                refreshes++;
-                /* a refresh that skipped candidates by their distance
-                 * bounds (mlb) took the list a full pass would take */
-                if (relist_ok(d, i, cand, nn))
-                    relisted++;
-                else
-                    relist_bad++;
-            }
-            memcpy(prev, &d->mref[3 * i], sizeof prev);
-            int c0 = d->mstart[i], nc = d->mstart[i + 1] - c0;
-            if (i % 4 == 0) { /* the side wall: the fine direction */
-                near_sum += nn;
-                cand_sum += nc;
-            }
-            /* in the candidates' order: a subsequence of them */
-            int e = 0;
-            for (int k = 0; k < nn; k++) {
-                while (e < nc && d->mlist[c0 + e] != cand[k])
-                    e++;
-                if (e == nc)
-                    unordered++;
-                e++;
-            }
-            if (i % 4 == 3)
-                centre_sum += nn;
-            /* the plane band: an entry it leaves out fails the step's
-             * plane test here (find_hits in core/dem/dem_mesh.c) */
-            band_count(d, i, cand, nn, band);
-            /* every triangle of the mesh within r is in it, itself or as
-             * its plane patch */
-            for (int t = 0; t < g->nt; t++) {
-                if (!mtri_within(&g->t[t], p, r))
-                    continue;
-                hits++;
-                int in = 0;
-                for (int k = 0; k < nn && !in; k++)
-                    in = cand[k] == t ||
-                         (g->t[t].patch >= 0 && cand[k] == -1 - g->t[t].patch);
-                missing += !in;
-            }
-            /* a listed plane patch: the medium projects into one of its
-             * triangles (brute force), so it touches the patch only in
-             * its face, which is what the step tests */
-            for (int k = 0; k < nn; k++) {
-                if (cand[k] >= 0)
-                    continue;
-                folded++;
-                int in = 0;
-                for (int t = 0; t < g->nt && !in; t++) {
-                    const struct mtri *u = &g->t[t];
-                    in = u->patch == -1 - cand[k] &&
-                         vdot(u->m[0], p) <= u->eo[0] &&
-                         vdot(u->m[1], p) <= u->eo[1] &&
-                         vdot(u->m[2], p) <= u->eo[2];
-                }
-                outside += !in;
-            }
-        }
-    }
+    struct walk_tally w;
+    memset(&w, 0, sizeof w);
+    for (int i = 0; i < N; i++)
+        near_walk(d, i, &xb[3 * i], STEPS, d->skin / 40.0, &w);
+    const long calls = w.calls;
     printf("  %ld steps: %ld triangles within r, %ld missing from the near "
            "list, %ld out of order; %ld refreshes; at the side wall the near "
            "list holds %.1f triangles on average, the rebuild's candidates "
            "%.1f\n",
-           calls, hits, missing, unordered, refreshes,
-           (double)near_sum / (calls / 4), (double)cand_sum / (calls / 4));
+           calls, w.hits, w.missing, w.unordered, w.refreshes,
+           (double)w.near_sum / (calls / 4), (double)w.cand_sum / (calls / 4));
     printf("  %ld plane patches listed, %ld with the medium outside them; "
            "at the lid's centre the near list holds %.1f entries on "
            "average\n",
-           folded, outside, (double)centre_sum / (calls / 4));
+           w.folded, w.outside, (double)w.centre_sum / (calls / 4));
     long roll[3] = {0, 0, 0};
     rolling_band(d, a, hz, roll);
     printf("  the plane band: on random walks it passed %ld near-list "
            "entries and left out %ld; rolling along the side wall it passed "
            "%ld and left out %ld; %ld left out wrongly (within the plane "
            "test's reach)\n",
-           band[0], band[1], roll[0], roll[1], band[2] + roll[2]);
+           w.band[0], w.band[1], roll[0], roll[1], w.band[2] + roll[2]);
     printf("  %ld refreshed near lists equal a full pass's, %ld do not\n",
-           relisted, relist_bad);
-    CHECK(relist_bad == 0);
-    CHECK(band[2] + roll[2] == 0);
-    CHECK(roll[0] > 0);        /* rolling, the facets it touches are tested */
-    CHECK(roll[1] > roll[0]);  /* and most of the list is left out */
-    CHECK(hits > 1000);        /* the walks did touch the walls */
-    CHECK(folded > calls / 8); /* the lids' media fold their fan */
-    CHECK(outside == 0);
+           w.relisted, w.relist_bad);
+    CHECK(w.relist_bad == 0);
+    CHECK(w.band[2] + roll[2] == 0);
+    CHECK(roll[0] > 0);          /* rolling, the facets it touches are tested */
+    CHECK(roll[1] > roll[0]);    /* and most of the list is left out */
+    CHECK(w.hits > 1000);        /* the walks did touch the walls */
+    CHECK(w.folded > calls / 8); /* the lids' media fold their fan */
+    CHECK(w.outside == 0);
     /* the fan's thousand slivers are one entry at its centre */
-    CHECK(centre_sum < 4 * (calls / 4));
-    CHECK(missing == 0);
-    CHECK(unordered == 0);
-    CHECK(refreshes > N && refreshes < calls); /* kept, and renewed */
-    CHECK(4 * near_sum < 3 * cand_sum);
+    CHECK(w.centre_sum < 4 * (calls / 4));
+    CHECK(w.missing == 0);
+    CHECK(w.unordered == 0);
+    CHECK(w.refreshes > N && w.refreshes < calls); /* kept, and renewed */
+    CHECK(4 * w.near_sum < 3 * w.cand_sum);
 
-    free_one(d);
+    dem_free(d); /* the library's own: it frees every list the calls fill */
     mesh_grid_free(g);
     ms_mesh_free(&m);
 }
@@ -338,7 +354,7 @@ static int cand_escaped(struct dem *d, const double p[3])
     return err == MS_EUNSTABLE;
 }
 
-/* A one-medium dem of radius r in grid g (free with free_one). */
+/* A one-medium dem of radius r in grid g (free with dem_free). */
 static struct dem *one_medium(struct mesh_grid *g, double r)
 {
     struct dem *d = calloc(1, sizeof *d);
@@ -430,7 +446,7 @@ static void test_escape_cube(void)
     CHECK(wrong_side == 0);
     CHECK(wrong_escape == 0);
     CHECK(wrong_gap == 0);
-    free_one(d);
+    dem_free(d); /* the library's own: it frees every list the calls fill */
     mesh_grid_free(g);
     ms_mesh_free(&m);
 }
