@@ -170,114 +170,273 @@ static int smooth_hit(const struct mtri *t, const double p[3], double r,
     return 1;
 }
 
+/* What find_hits's first tests leave of one entry: its plane distance s
+ * (> 0 beyond the plane), how far p lies outside its farthest edge line
+ * (em; <= 0 in the face) and whether p projects into the face. */
+struct screen {
+    double s, em;
+    int in_face;
+};
+
+/* The first tests of entry ce (a triangle, or -1 - a plane patch) of a
+ * contact search at p: 0 when they reject it (it is not within r, or
+ * r + its bulge and sag for a smooth triangle), else 1 with *o. ple: the
+ * entry's copied plane (n, off; dem_mesh_near.c), or NULL; lim_max: r +
+ * the mesh's largest bulge, the widest plane test. */
+static int screen_entry(const struct mesh_grid *g, int ce, const double *ple,
+                        const double p[3], double r, double lim_max,
+                        struct screen *o)
+{
+    /* an entry whose plane is lim_max or farther is rejected from its
+     * copied plane alone, the same bits as the triangle's own (the same
+     * vdot of the same numbers) */
+    if (ple) {
+        double s = vdot(ple, p) - ple[3];
+        if (s <= -lim_max || s >= lim_max)
+            return 0;
+    }
+    if (ce < 0) { /* a plane patch: its face (dem_mesh_candidates) */
+        const struct mtri *t = &g->t[-1 - ce];
+        double s = vdot(t->n, p) - t->off;
+        if (s <= -r || s >= r)
+            return 0;
+        o->s = s;
+        o->em = 0.0;
+        o->in_face = 1;
+        return 1;
+    }
+    const struct mtri *t = &g->t[ce];
+    const double lim = r + t->bulge;   /* 0 unless convex smooth */
+    double s = vdot(t->n, p) - t->off; /* > 0: beyond the plane */
+    if (s <= -lim || s >= lim)
+        return 0;
+    /* Outside an edge by lim or more: too far. Inside all three: the
+     * face, at distance |s|. Else the closest point decides. */
+    double e0 = vdot(t->m[0], p) - t->eo[0], e1 = vdot(t->m[1], p) - t->eo[1],
+           e2 = vdot(t->m[2], p) - t->eo[2];
+    if (e0 >= lim || e1 >= lim || e2 >= lim)
+        return 0;
+    o->s = s;
+    o->in_face = e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0;
+    o->em = fmax(e0, fmax(e1, e2));
+    if (!o->in_face) {
+        /* Outside an edge by em: the triangle lies behind every edge
+         * line, so the point of its plane nearest p is em or more from
+         * it, and the triangle is at least sqrt(s^2 + em^2) away
+         * (Pythagoras). Beyond the farthest the closest-point test of
+         * add_hit accepts (r, or r + sag measured to the smooth surface),
+         * with a slack far above rounding, it is dropped without that
+         * test: the same hits, cheaper (a fine side wall's near list is
+         * mostly the strips beside the one the medium faces). */
+        const double far = t->smooth ? r + t->sag : r;
+        if (s * s + o->em * o->em > far * far * (1.0 + 1e-9))
+            return 0;
+    }
+    return 1;
+}
+
+/* The contact of entry ce that screen_entry passed (*o), if it is one,
+ * into h[0 .. *nh) (hit_slot). */
+static void add_hit(const struct mesh_grid *g, int ce, const double p[3],
+                    double r, const struct screen *o, struct hit *h, int *nh)
+{
+    const double s = o->s;
+    if (ce < 0) { /* a plane patch: its face */
+        const struct mtri *t = &g->t[-1 - ce];
+        struct hit *x = hit_slot(h, nh, -s);
+        if (x) {
+            x->tri = -1 - ce;
+            x->gap = -s;
+            x->face = 1;
+            for (int k = 0; k < 3; k++)
+                x->n[k] = t->n[k];
+        }
+        return;
+    }
+    const struct mtri *t = &g->t[ce];
+    if (t->smooth) {
+        struct hit y;
+        if (!smooth_hit(t, p, r, s, o->in_face, &y))
+            return;
+        struct hit *x = hit_slot(h, nh, y.gap);
+        if (x) {
+            *x = y;
+            x->tri = ce;
+        }
+        return;
+    }
+    if (o->in_face) {
+        struct hit *x = hit_slot(h, nh, -s);
+        if (x) {
+            x->tri = ce;
+            x->gap = -s;
+            x->face = 1;
+            for (int k = 0; k < 3; k++)
+                x->n[k] = t->n[k];
+        }
+        return;
+    }
+    double q[3], dx[3];
+    int region = mtri_closest(t, p, q);
+    for (int k = 0; k < 3; k++)
+        dx[k] = q[k] - p[k];
+    double d2 = vdot(dx, dx);
+    if (d2 >= r * r)
+        return;
+    int face = region == MT_FACE || d2 <= 0.0;
+    double dist = face ? -s : sqrt(d2);
+    struct hit *x = hit_slot(h, nh, dist);
+    if (!x)
+        return;
+    x->tri = ce;
+    x->gap = dist;
+    x->face = face;
+    for (int k = 0; k < 3; k++) {
+        x->n[k] = face ? t->n[k] : dx[k] / dist;
+        x->q[k] = q[k];
+    }
+}
+
 /* The triangles within r of p, the MAXHIT deepest (at the centre of a
- * lid's fan, every fan triangle is within r). A triangle of a smooth
- * patch (t->smooth) is searched within r + its bulge and then measured
- * to the smooth surface (smooth_hit). pl: the entries' planes (n, off;
- * dem_mesh_near.c), or NULL. */
+ * lid's fan, every fan triangle is within r), in list order. A triangle of
+ * a smooth patch (t->smooth) is searched within r + its bulge and then
+ * measured to the smooth surface (smooth_hit). pl: the entries' planes
+ * (n, off; dem_mesh_near.c), or NULL. */
 static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
                      const double *pl, const double p[3], double r,
                      struct hit *h)
 {
     int nh = 0;
-    const double r2 = r * r;
-    /* the widest plane test below (r + the largest bulge): an entry whose
-     * plane is that far is rejected from its copied plane alone, the
-     * same bits as the triangle's own (the same vdot of the same
-     * numbers) */
     const double lim_max = r + g->bulge_max;
     for (int e = 0; e < ncand; e++) {
-        if (pl) {
-            double s = vdot(&pl[4 * e], p) - pl[4 * e + 3];
-            if (s <= -lim_max || s >= lim_max)
-                continue;
-        }
-        if (cand[e] < 0) { /* a plane patch: its face (dem_mesh_candidates) */
-            const struct mtri *t = &g->t[-1 - cand[e]];
-            double s = vdot(t->n, p) - t->off;
-            if (s <= -r || s >= r)
-                continue;
-            struct hit *x = hit_slot(h, &nh, -s);
-            if (x) {
-                x->tri = -1 - cand[e];
-                x->gap = -s;
-                x->face = 1;
-                for (int k = 0; k < 3; k++)
-                    x->n[k] = t->n[k];
-            }
-            continue;
-        }
-        const struct mtri *t = &g->t[cand[e]];
-        const double lim = r + t->bulge;   /* 0 unless convex smooth */
-        double s = vdot(t->n, p) - t->off; /* > 0: beyond the plane */
-        if (s <= -lim || s >= lim)
-            continue;
-        /* Outside an edge by lim or more: too far. Inside all three: the
-         * face, at distance |s|. Else the closest point decides. */
-        double e0 = vdot(t->m[0], p) - t->eo[0],
-               e1 = vdot(t->m[1], p) - t->eo[1],
-               e2 = vdot(t->m[2], p) - t->eo[2];
-        if (e0 >= lim || e1 >= lim || e2 >= lim)
-            continue;
-        int in_face = e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0;
-        if (!in_face) {
-            /* Outside an edge by em: the triangle lies behind every edge
-             * line, so the point of its plane nearest p is em or more
-             * from it, and the triangle is at least sqrt(s^2 + em^2)
-             * away (Pythagoras). Beyond the farthest the closest-point
-             * test below accepts (r, or r + sag measured to the smooth
-             * surface), with a slack far above rounding, it is dropped
-             * without that test: the same hits, cheaper (a fine side
-             * wall's near list is mostly the strips beside the one the
-             * medium faces). */
-            const double em = fmax(e0, fmax(e1, e2));
-            const double far = t->smooth ? r + t->sag : r;
-            if (s * s + em * em > far * far * (1.0 + 1e-9))
-                continue;
-        }
-        if (t->smooth) {
-            struct hit y;
-            if (!smooth_hit(t, p, r, s, in_face, &y))
-                continue;
-            struct hit *x = hit_slot(h, &nh, y.gap);
-            if (x) {
-                *x = y;
-                x->tri = cand[e];
-            }
-            continue;
-        }
-        if (in_face) {
-            struct hit *x = hit_slot(h, &nh, -s);
-            if (x) {
-                x->tri = cand[e];
-                x->gap = -s;
-                x->face = 1;
-                for (int k = 0; k < 3; k++)
-                    x->n[k] = t->n[k];
-            }
-            continue;
-        }
-        double q[3], dx[3];
-        int region = mtri_closest(t, p, q);
-        for (int k = 0; k < 3; k++)
-            dx[k] = q[k] - p[k];
-        double d2 = vdot(dx, dx);
-        if (d2 >= r2)
-            continue;
-        int face = region == MT_FACE || d2 <= 0.0;
-        double dist = face ? -s : sqrt(d2);
-        struct hit *x = hit_slot(h, &nh, dist);
-        if (!x)
-            continue;
-        x->tri = cand[e];
-        x->gap = dist;
-        x->face = face;
-        for (int k = 0; k < 3; k++) {
-            x->n[k] = face ? t->n[k] : dx[k] / dist;
-            x->q[k] = q[k];
-        }
+        struct screen o;
+        if (screen_entry(g, cand[e], pl ? &pl[4 * e] : NULL, p, r, lim_max, &o))
+            add_hit(g, cand[e], p, r, &o, h, &nh);
     }
     return nh;
+}
+
+/* Would entry ce, outside its face (screen *o), be dropped by the merge
+ * behind the face hit y whatever it measures? When its smooth gap, at
+ * least its flat distance sqrt(s^2 + em^2) less its sag (twice it here,
+ * against the sampling of the sag), is beyond y's by a margin, it sorts
+ * after y; and its normal, the direction p -> q to a point of its plane
+ * (q - p = -s n_t + the rest, |q - p| < r + sag for a hit), has
+ * cos(n, n_y) >= -s / (r + sag) - |n_y - n_t| (Cauchy-Schwarz), which
+ * above cos(MERGE_DEG) by a margin makes it part of y's contact. *lb:
+ * that lower bound of its gap. */
+static int dominated(const struct mesh_grid *g, int ce, const struct screen *o,
+                     double r, const struct hit *y, double cmerge, double *lb)
+{
+    const struct mtri *t = &g->t[ce];
+    /* p beyond an edge line by far more than rounding: the closest point
+     * is on the border, not in the face (a face hit's normal and gap are
+     * another matter) */
+    if (!(o->em > 1e-9 * r))
+        return 0;
+    const double sag2 = 2.0 * t->sag;
+    *lb = sqrt(o->s * o->s + o->em * o->em) * (1.0 - 1e-9) - sag2;
+    if (!(*lb > y->gap + 1e-9 * r))
+        return 0;
+    const double dn[3] = {y->n[0] - t->n[0], y->n[1] - t->n[1],
+                          y->n[2] - t->n[2]};
+    const double c = -o->s / (r + sag2) - sqrt(vdot(dn, dn)) * (1.0 + 1e-9);
+    return c > cmerge + 1e-9;
+}
+
+/* What find_hits_merged left out: the face hit y they merge into (its
+ * triangle; -1 when nothing was left out), how many entries (left) and
+ * the least lower bound of their gaps (lb). */
+struct pruned {
+    int y_tri, left;
+    double lb;
+};
+
+#define SCREEN_CAP 64 /* entries find_hits_merged screens; more: find_hits */
+
+/* find_hits for merged counting, with the same merged contacts at less
+ * cost (docs/meshes.md#speed): the face hits first; then an entry outside
+ * its face that would sort after the deepest face hit y and merge into it
+ * (dominated) is not measured. A dominated entry is an edge or vertex
+ * hit, which covers nothing, and merge_hits's decisions up to y see the
+ * same hits (the dominated ones sort after y); after y it drops them, if
+ * y is kept (merge_ok checks). Were the hits more than MAXHIT, find_hits
+ * would have kept the MAXHIT deepest: the left-out entries could then push
+ * out hits beyond their bound pr->lb, which merge_ok requires to be
+ * edge hits that merge drops. When more than MAXHIT hits are measured
+ * here, it is find_hits. With nothing left out, the hits are find_hits's
+ * in another order, and merge_hits sorts them by gap and triangle. */
+static int find_hits_merged(const struct mesh_grid *g, const int *cand,
+                            int ncand, const double *pl, const double p[3],
+                            double r, struct hit *h, struct pruned *pr)
+{
+    struct screen so[SCREEN_CAP];
+    int se[SCREEN_CAP], ns = 0, nh = 0;
+    const double lim_max = r + g->bulge_max;
+    pr->y_tri = -1;
+    pr->left = 0;
+    pr->lb = INFINITY;
+    for (int e = 0; e < ncand; e++) {
+        struct screen o;
+        if (!screen_entry(g, cand[e], pl ? &pl[4 * e] : NULL, p, r, lim_max,
+                          &o))
+            continue;
+        if (ns == SCREEN_CAP)
+            return find_hits(g, cand, ncand, pl, p, r, h);
+        so[ns] = o;
+        se[ns++] = cand[e];
+    }
+    for (int k = 0; k < ns; k++) {
+        if (!so[k].in_face)
+            continue;
+        if (nh == MAXHIT) /* more face hits than room: find_hits's choice */
+            return find_hits(g, cand, ncand, pl, p, r, h);
+        add_hit(g, se[k], p, r, &so[k], h, &nh);
+    }
+    int y = -1;
+    for (int a = 0; a < nh; a++)
+        if (h[a].face && (y < 0 || h[a].gap < h[y].gap ||
+                          (h[a].gap == h[y].gap && h[a].tri < h[y].tri)))
+            y = a;
+    const double cmerge = cos(MERGE_DEG * MS_PI / 180.0);
+    for (int k = 0; k < ns; k++) {
+        double lb;
+        if (so[k].in_face)
+            continue;
+        if (y >= 0 && se[k] >= 0 &&
+            dominated(g, se[k], &so[k], r, &h[y], cmerge, &lb)) {
+            pr->left++;
+            pr->lb = fmin(pr->lb, lb);
+            continue;
+        }
+        if (nh == MAXHIT)
+            return pr->left = 0, find_hits(g, cand, ncand, pl, p, r, h);
+        add_hit(g, se[k], p, r, &so[k], h, &nh);
+    }
+    if (pr->left)
+        pr->y_tri = h[y].tri;
+    /* beyond MAXHIT with the left-out entries: a face hit they could push
+     * out might cover an edge hit of another contact */
+    for (int a = 0; pr->left && nh + pr->left > MAXHIT && a < nh; a++)
+        if (h[a].face && h[a].gap >= pr->lb)
+            return pr->left = 0, find_hits(g, cand, ncand, pl, p, r, h);
+    return nh;
+}
+
+/* After merge_hits of find_hits_merged's nh0 hits into h[0 .. nh): are
+ * these find_hits's merged contacts? Yes when y is among them and, if the
+ * left-out entries could have crowded out hits beyond their bound lb, no
+ * contact is one of those. */
+static int merge_ok(const struct hit *h, int nh, int nh0,
+                    const struct pruned *pr)
+{
+    int y_kept = 0;
+    for (int a = 0; a < nh; a++) {
+        y_kept |= h[a].face && h[a].tri == pr->y_tri;
+        if (nh0 + pr->left > MAXHIT && h[a].gap >= pr->lb)
+            return 0;
+    }
+    return y_kept;
 }
 
 /* Is the edge or vertex point q on the border of a triangle that some
@@ -623,9 +782,23 @@ void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
     double bpl[4 * MESH_BAND_CAP];
     if (pl && nc >= MESH_BAND_MIN)
         nc = band_select(d, i, &cand, &pl, nc, bc, bpl);
-    int nh = nc > 0 ? find_hits(g, cand, nc, pl, &d->xj[3 * i], d->r, h) : 0;
-    if (!g->per_triangle && nh > 1)
-        nh = merge_hits(g, h, nh, d->r);
+    const double *p = &d->xj[3 * i];
+    int nh = 0;
+    if (g->per_triangle) {
+        nh = nc > 0 ? find_hits(g, cand, nc, pl, p, d->r, h) : 0;
+    } else if (nc > 0) {
+        struct pruned pr;
+        nh = find_hits_merged(g, cand, nc, pl, p, d->r, h, &pr);
+        const int nh0 = nh;
+        if (nh > 1)
+            nh = merge_hits(g, h, nh, d->r);
+        if (pr.left && !merge_ok(h, nh, nh0, &pr)) {
+            /* what was left out may be a contact of its own */
+            nh = find_hits(g, cand, nc, pl, p, d->r, h);
+            if (nh > 1)
+                nh = merge_hits(g, h, nh, d->r);
+        }
+    }
     int taken[MSLOT] = {0};
     for (int a = 0; a < nh; a++) {
         int s = pick_slot(sl, taken, &h[a], g->per_triangle);
