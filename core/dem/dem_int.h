@@ -115,7 +115,8 @@ struct dem {
     double *mref;     /* mesh: where each near list was taken */
     double *mpl;      /* mesh: each near-list entry's plane n, off (4 each) */
     double *msr;      /* mesh: each near-list entry's plane offset at mref */
-    double *mband;    /* mesh: each near list's reference normal, spread (4) */
+    double *mband;    /* mesh: each near list's reference normal, spread, least
+                         and largest offset (6; dem_mesh_near.c) */
     double *mlb;      /* mesh: a lower bound of each candidate's distance
                          from mref (dem_mesh_near.c), beside mlist */
     long mncap;
@@ -253,7 +254,8 @@ MS_MUST_CHECK ms_err dem_mesh_near_reset(struct dem *d);
 /* The plane band of medium i's near list at the medium's position
  * (dem_mesh_near.c): every entry whose plane offset at mref, d->msr[e],
  * lies outside (*lo, *hi) fails a step's plane test there. 0 (no band:
- * test every entry) when the position is not finite. */
+ * test every entry) when the position is not finite; 2 when every entry's
+ * offset lies outside (the band is empty), else 1. */
 int dem_mesh_near_band(const struct dem *d, int i, double *lo, double *hi);
 
 /* Take medium i's near list afresh from its candidates (dem_mesh_near.c):

@@ -218,7 +218,8 @@ static int screen_entry(const struct mesh_grid *g, int ce, const double *ple,
         return 0;
     o->s = s;
     o->in_face = e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0;
-    o->em = fmax(e0, fmax(e1, e2));
+    const double e01 = e0 > e1 ? e0 : e1; /* fmax, inline: no NaN here */
+    o->em = e01 > e2 ? e01 : e2;
     if (!o->in_face) {
         /* Outside an edge by em: the triangle lies behind every edge
          * line, so the point of its plane nearest p is em or more from
@@ -742,14 +743,18 @@ ms_err dem_mesh_candidates(struct dem *d)
  * its plane band (dem_mesh_near.c), copied in list order into bc and
  * bpl, *cand and *pl pointing at them: their number. Every entry left
  * out fails find_hits's plane test, so find_hits finds the same hits in
- * the same order. The whole list when the band holds more than
- * MESH_BAND_CAP or there is none. */
+ * the same order. None when every offset lies beyond one end of the band
+ * (an O(1) test of the least and largest); the whole list when the band
+ * holds more than MESH_BAND_CAP or there is none. */
 static int band_select(const struct dem *d, int i, const int **cand,
                        const double **pl, int nc, int *bc, double *bpl)
 {
     double lo, hi;
-    if (!dem_mesh_near_band(d, i, &lo, &hi))
+    const int band = dem_mesh_near_band(d, i, &lo, &hi);
+    if (band == 0)
         return nc;
+    if (band == 2)
+        return 0; /* every entry fails the plane test */
     const double *sr = &d->msr[d->mstart[i]];
     int k = 0;
     for (int e = 0; e < nc; e++) {

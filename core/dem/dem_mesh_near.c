@@ -60,6 +60,10 @@
  * far below anything that would keep entries in the band. */
 #define BAND_SLACK 1e-7
 
+/* Doubles per near list's band record (mband): the reference normal n0,
+ * the spread W, and the least and the largest offset s_e. */
+#define BAND_REC 6
+
 /* The same for the candidates' distance bounds (mlb): a candidate is left
  * out of a refresh only when its bound exceeds the cut by this fraction,
  * far above the rounding of distances and of the bounds' decrements. */
@@ -124,7 +128,7 @@ ms_err dem_mesh_near_reset(struct dem *d)
         d->mncap = d->mcap;
     }
     if (!d->mband) {
-        d->mband = malloc(4 * (size_t)d->n * sizeof *d->mband);
+        d->mband = malloc(BAND_REC * (size_t)d->n * sizeof *d->mband);
         if (!d->mband)
             return MS_ENOMEM;
     }
@@ -144,7 +148,7 @@ static void band_build(struct dem *d, int i, int nn)
     const double *ref = &d->mref[3 * i];
     const double *pl = &d->mpl[4 * (size_t)c0];
     double *sr = &d->msr[c0];
-    double *nb = &d->mband[4 * (size_t)i];
+    double *nb = &d->mband[BAND_REC * (size_t)i];
     int top = 0;
     for (int e = 0; e < nn; e++) {
         sr[e] = vdot(&pl[4 * e], ref) - pl[4 * e + 3];
@@ -160,6 +164,13 @@ static void band_build(struct dem *d, int i, int nn)
         spread = fmax(spread, a * a + b * b + c * c);
     }
     nb[3] = sqrt(spread) * (1.0 + 1e-12);
+    double lo = sr[0], hi = sr[0];
+    for (int e = 1; e < nn; e++) {
+        lo = sr[e] < lo ? sr[e] : lo;
+        hi = sr[e] > hi ? sr[e] : hi;
+    }
+    nb[4] = lo;
+    nb[5] = hi;
 }
 
 int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
@@ -214,7 +225,7 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
 int dem_mesh_near_band(const struct dem *d, int i, double *lo, double *hi)
 {
     const double *p = &d->xj[3 * i], *ref = &d->mref[3 * i];
-    const double *nb = &d->mband[4 * (size_t)i];
+    const double *nb = &d->mband[BAND_REC * (size_t)i];
     const double dx[3] = {p[0] - ref[0], p[1] - ref[1], p[2] - ref[2]};
     const double dist = sqrt(vdot(dx, dx)), u = vdot(nb, dx);
     if (!isfinite(dist + u))
@@ -223,5 +234,7 @@ int dem_mesh_near_band(const struct dem *d, int i, double *lo, double *hi)
     const double w = nb[3] * dist + BAND_SLACK * d->r;
     *hi = lim - u + w;
     *lo = -lim - u - w;
-    return 1;
+    /* every offset beyond one end: no entry within the plane test's reach
+     * (most steps of a medium near a fine wall but not touching it) */
+    return nb[4] >= *hi || nb[5] <= *lo ? 2 : 1;
 }
