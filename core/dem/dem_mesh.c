@@ -684,6 +684,10 @@ ms_err dem_mesh_candidates(struct dem *d)
      * searched, at most MESH_BULGE_MAX r; 0 for a mesh with no convex
      * smooth patch) */
     const double cut = d->r + 0.5 * d->skin + g->bulge_max;
+    /* the chunk boxes hold what is within reach of their cell: usable for
+     * a cut within it (with a margin far above the rounding of distances) */
+    const float *cb = g->cbox && cut <= g->reach ? g->cbox : NULL;
+    const double far2 = cut * cut * (1.0 + 1e-9);
     long nm = 0;
     int out = 0; /* some medium has left the chamber (mesh_escaped) */
     for (int i = 0; i < d->n; i++) {
@@ -698,14 +702,23 @@ ms_err dem_mesh_candidates(struct dem *d)
         }
         const long m0 = nm;
         struct nearest nb = {cut * cut, 0.0, 0};
-        for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
-            double e2;
-            if (!cand_within(&g->t[g->clist[e]], p, cut, &nb, &e2))
+        const int e1 = g->cstart[c + 1];
+        for (int b = g->cstart[c], j = cb ? g->cchunk[c] : 0; b < e1;
+             b += MESH_CHUNK, j++) {
+            /* a run whose box is beyond the cut: every triangle of it is
+             * (meshgrid.h), and cand_within would reject it, leaving nb */
+            if (cb && mesh_chunk_dist2(&cb[6 * (size_t)j], p) > far2)
                 continue;
-            if (mlist_room(d, nm) != MS_OK)
-                return MS_ENOMEM;
-            d->mlb[nm] = sqrt(e2); /* its distance (dem_mesh_near.c) */
-            d->mlist[nm++] = g->clist[e];
+            const int be = b + MESH_CHUNK < e1 ? b + MESH_CHUNK : e1;
+            for (int e = b; e < be; e++) {
+                double e2;
+                if (!cand_within(&g->t[g->clist[e]], p, cut, &nb, &e2))
+                    continue;
+                if (mlist_room(d, nm) != MS_OK)
+                    return MS_ENOMEM;
+                d->mlb[nm] = sqrt(e2); /* its distance (dem_mesh_near.c) */
+                d->mlist[nm++] = g->clist[e];
+            }
         }
         out |= !out && mesh_escaped(g, p, &nb, cut, d->r);
         /* a folding plane patch is listed once, as -1 - its patch number,

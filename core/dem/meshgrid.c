@@ -40,6 +40,8 @@ void mesh_grid_free(struct mesh_grid *g)
     free(g->cstart);
     free(g->clist);
     free(g->cls);
+    free(g->cchunk);
+    free(g->cbox);
     free(g);
 }
 
@@ -308,6 +310,93 @@ static int classify(struct mesh_grid *g, size_t ncell)
     return 0;
 }
 
+/* v rounded down (dir < 0) or up to a float. */
+static float float_out(double v, int dir)
+{
+    float f = (float)v;
+    if (dir < 0 && (double)f > v)
+        f = nextafterf(f, -INFINITY);
+    if (dir > 0 && (double)f < v)
+        f = nextafterf(f, INFINITY);
+    return f;
+}
+
+/* The chunk boxes (struct mesh_grid's cchunk, cbox): for each run of
+ * MESH_CHUNK entries of a cell's list, the union of its triangles' boxes,
+ * each clipped to the box of the ball of radius reach plus the cell's half
+ * diagonal round the cell's centre. A point of a triangle within reach of
+ * a point of the cell lies in that ball (triangle inequality), so in the
+ * box: a medium in the cell farther than its cut (<= reach) from the box
+ * is farther from every triangle of the run (dem_mesh_candidates skips
+ * it). Long strips of a fine jar's side run over many cells; clipped, a
+ * run of them is a box the size of the cell along them and of the run's
+ * width across. Without memory for them, none (skipping nothing). */
+static void chunk_boxes(struct mesh_grid *g, size_t ncell)
+{
+    long nchunk = 0;
+    for (size_t c = 0; c < ncell; c++)
+        nchunk +=
+            (g->cstart[c + 1] - g->cstart[c] + MESH_CHUNK - 1) / MESH_CHUNK;
+    if (nchunk > MESH_CHUNK_MAX)
+        return;
+    g->cchunk = malloc(ncell * sizeof *g->cchunk);
+    g->cbox = malloc(6 * (size_t)(nchunk > 0 ? nchunk : 1) * sizeof *g->cbox);
+    double *tb = malloc(6 * (size_t)g->nt * sizeof *tb); /* triangles' boxes */
+    if (!g->cchunk || !g->cbox || !tb) {
+        free(g->cchunk);
+        free(g->cbox);
+        free(tb);
+        g->cchunk = NULL;
+        g->cbox = NULL;
+        return;
+    }
+    for (int i = 0; i < g->nt; i++) {
+        const struct mtri *t = &g->t[i];
+        for (int k = 0; k < 3; k++) {
+            double lo = t->a[k], hi = t->a[k];
+            lo = t->b[k] < lo ? t->b[k] : lo;
+            lo = t->c[k] < lo ? t->c[k] : lo;
+            hi = t->b[k] > hi ? t->b[k] : hi;
+            hi = t->c[k] > hi ? t->c[k] : hi;
+            tb[6 * (size_t)i + (size_t)k] = lo;
+            tb[6 * (size_t)i + 3 + (size_t)k] = hi;
+        }
+    }
+    const double lim = (g->reach + 0.8660254037844387 * g->h) * (1.0 + 1e-6);
+    const size_t nx = (size_t)g->nc[0], ny = (size_t)g->nc[1];
+    long j = 0;
+    for (size_t c = 0; c < ncell; c++) {
+        g->cchunk[c] = (int)j;
+        const size_t xyz[3] = {c % nx, c / nx % ny, c / (nx * ny)};
+        double clo[3], chi[3];
+        for (int k = 0; k < 3; k++) {
+            const double cen = g->glo[k] + ((double)xyz[k] + 0.5) * g->h;
+            clo[k] = cen - lim;
+            chi[k] = cen + lim;
+        }
+        const int e1 = g->cstart[c + 1];
+        for (int b = g->cstart[c]; b < e1; b += MESH_CHUNK, j++) {
+            double lo[3] = {chi[0], chi[1], chi[2]},
+                   hi[3] = {clo[0], clo[1], clo[2]};
+            const int be = b + MESH_CHUNK < e1 ? b + MESH_CHUNK : e1;
+            for (int e = b; e < be; e++) {
+                const double *x = &tb[6 * (size_t)g->clist[e]];
+                for (int k = 0; k < 3; k++) {
+                    lo[k] = x[k] < lo[k] ? x[k] : lo[k];
+                    hi[k] = x[3 + k] > hi[k] ? x[3 + k] : hi[k];
+                }
+            }
+            for (int k = 0; k < 3; k++) { /* clipped to the ball's box */
+                lo[k] = lo[k] < clo[k] ? clo[k] : lo[k];
+                hi[k] = hi[k] > chi[k] ? chi[k] : hi[k];
+                g->cbox[6 * j + k] = float_out(lo[k], -1);
+                g->cbox[6 * j + 3 + k] = float_out(hi[k], 1);
+            }
+        }
+    }
+    free(tb);
+}
+
 /* Grids built since the process started (tests/core/test_prepare.c). */
 static atomic_long mesh_grid_count;
 
@@ -350,6 +439,8 @@ struct mesh_grid *mesh_grid_new(const struct ms_chamber *c, double reach,
     int rc = fill_lists(g, ncell, msg, msglen);
     if (rc == 0)
         rc = classify(g, ncell);
+    if (rc == 0)
+        chunk_boxes(g, ncell);
     if (rc != 0) {
         *err = rc == -2 ? MS_EINVAL : MS_ENOMEM;
         if (rc == -1)

@@ -90,6 +90,24 @@ struct mtri {
 
 enum { CELL_OUT = 0, CELL_IN = 1, CELL_SURF = 2 };
 
+/* Entries of a cell's list under one chunk box, and the most boxes a grid
+ * keeps (24 bytes each). */
+#define MESH_CHUNK     16
+#define MESH_CHUNK_MAX (2L * 1024 * 1024)
+
+/* Squared distance from p to chunk box b (6 floats: lo, hi): a lower
+ * bound of the squared distance from p to every point the box holds. */
+static inline double mesh_chunk_dist2(const float *b, const double p[3])
+{
+    double d2 = 0.0;
+    for (int k = 0; k < 3; k++) {
+        const double lo = b[k], hi = b[3 + k];
+        const double e = p[k] < lo ? lo - p[k] : p[k] > hi ? p[k] - hi : 0.0;
+        d2 += e * e;
+    }
+    return d2;
+}
+
 struct mesh_grid {
     int nt;
     struct mtri *t;
@@ -100,8 +118,15 @@ struct mesh_grid {
     int nc[3];
     int *cstart, *clist; /* CSR: cell c lists clist[cstart[c] .. cstart[c+1]) */
     unsigned char *cls;  /* CELL_* */
-    int per_triangle;    /* MS_MESH_PER_TRIANGLE */
-    double bulge_max;    /* largest t[].bulge (m; mesh_smooth_build) */
+    /* Chunk boxes (meshgrid.c chunk_boxes): cell c's list in runs of
+     * MESH_CHUNK entries, run j (from cchunk[c]) with the box cbox[6 j ..
+     * 6 j + 6) (lo, hi; floats rounded outward) holding every point of its
+     * triangles within reach of the cell. NULL when the grid has more
+     * runs than MESH_CHUNK_MAX or memory ran out (then no run is skipped). */
+    int *cchunk;
+    float *cbox;
+    int per_triangle; /* MS_MESH_PER_TRIANGLE */
+    double bulge_max; /* largest t[].bulge (m; mesh_smooth_build) */
 };
 
 /* Jar-frame point of a file point v under chamber c (resolved). */
