@@ -16,6 +16,10 @@
  * the lid's centre, where every fan sliver is within r, the list holds
  * a few entries, not the thousand slivers.
  *
+ * The grid's chunk boxes (core/dem/meshgrid.c) skip only runs of a cell's
+ * list that hold no triangle within a medium's cut, so the candidates are
+ * the ones taken without them.
+ *
  * The escape check (dem_mesh_candidates: a medium outside the jar by more
  * than r/2 fails the run) and the parity ray under it (mesh_grid_inside)
  * against the truth, in a 50 mm cube jar whose centre is on an edge of
@@ -280,6 +284,58 @@ static void near_walk(struct dem *d, int i, const double xb[3], int steps,
     }
 }
 
+/* The chunk boxes of the grid (core/dem/meshgrid.c chunk_boxes) at the
+ * media of d: a run whose box is beyond a medium's cut holds no triangle
+ * within it (brute force over the run), some runs are so skipped, and the
+ * candidate lists are the ones taken without the boxes. */
+static void check_chunks(struct dem *d)
+{
+    struct mesh_grid *g = (struct mesh_grid *)d->p.geom.mesh;
+    CHECK(g->cbox != NULL);
+    if (!g->cbox)
+        return;
+    const double cut = d->mcut;
+    long skipped = 0, runs = 0, wrong = 0;
+    for (int i = 0; i < d->n; i++) {
+        const double *p = &d->xj[3 * i];
+        const int c = mesh_grid_cell(g, p);
+        if (c < 0 || g->cls[c] != CELL_SURF)
+            continue;
+        const int e1 = g->cstart[c + 1];
+        for (int b = g->cstart[c], j = g->cchunk[c]; b < e1;
+             b += MESH_CHUNK, j++) {
+            runs++;
+            if (mesh_chunk_dist2(&g->cbox[6 * j], p) <= cut * cut)
+                continue;
+            skipped++;
+            for (int e = b; e < e1 && e < b + MESH_CHUNK; e++)
+                wrong += mtri_within(&g->t[g->clist[e]], p, cut);
+        }
+    }
+    /* the candidates without the boxes */
+    const int n = d->n, nm = d->mstart[n];
+    int *start = malloc((size_t)(n + 1) * sizeof *start);
+    int *list = malloc((size_t)(nm > 0 ? nm : 1) * sizeof *list);
+    memcpy(start, d->mstart, (size_t)(n + 1) * sizeof *start);
+    memcpy(list, d->mlist, (size_t)nm * sizeof *list);
+    float *cb = g->cbox;
+    g->cbox = NULL;
+    CHECK(dem_mesh_candidates(d) == MS_OK);
+    g->cbox = cb;
+    int same = memcmp(start, d->mstart, (size_t)(n + 1) * sizeof *start) == 0 &&
+               memcmp(list, d->mlist, (size_t)nm * sizeof *list) == 0;
+    CHECK(dem_mesh_candidates(d) == MS_OK); /* the near lists as before */
+    free(start);
+    free(list);
+    printf("  chunk boxes: %ld of %ld runs of the media's cells skipped, %ld "
+           "of them holding a triangle within the cut; candidates %s without "
+           "the boxes\n",
+           skipped, runs, wrong, same ? "the same as" : "NOT the same as");
+    CHECK(wrong == 0);
+    CHECK(same);
+    CHECK(skipped > runs / 8); /* 18 %: lids, rims and side */
+}
+
 static void test_near_lists(void)
 {
     const double r = 2.5e-3, a = 0.026, hz = 0.026;
@@ -301,6 +357,7 @@ static void test_near_lists(void)
         start_point(i % 4, a, hz, r, &d->xj[3 * i]);
     memcpy(xb, d->xj, sizeof xb);
     CHECK(dem_mesh_candidates(d) == MS_OK);
+    check_chunks(d);
 
     struct walk_tally w;
     memset(&w, 0, sizeof w);
