@@ -607,10 +607,19 @@ static int fold_patches(const struct mesh_grid *g, const int *list, int n,
         for (int k = 0; k < 3; k++)
             x0[k] = p[k] - s * t->n[k];
         const double *c[4] = {t->a, t->b, t->c, t->a};
-        for (int k = 0; k < 3 && ok[a] >= 0; k++)
-            if ((t->pedge >> k & 1) &&
-                seg_dist2(x0, c[k], c[k + 1]) <= move * move)
+        for (int k = 0; k < 3 && ok[a] >= 0; k++) {
+            if (!(t->pedge >> k & 1))
+                continue;
+            /* the segment is at least as far as its line, |m_k . x0 -
+             * eo_k| (m_k . x0 = m_k . p): beyond move by a margin far
+             * above rounding, no segment distance needed (a lid's fan:
+             * every sliver's rim edge, far from a medium over the lid) */
+            const double el = fabs(vdot(t->m[k], p) - t->eo[k]);
+            if (el > move * (1.0 + 1e-9))
+                continue;
+            if (seg_dist2(x0, c[k], c[k + 1]) <= move * move)
                 ok[a] = -1;
+        }
         if (ok[a] >= 0 && vdot(t->m[0], p) <= t->eo[0] &&
             vdot(t->m[1], p) <= t->eo[1] && vdot(t->m[2], p) <= t->eo[2])
             ok[a] = 1; /* m[k] lies in the plane: m[k] . x0 = m[k] . p */
