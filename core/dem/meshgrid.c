@@ -1,6 +1,7 @@
 /*
  * meshgrid.c — the jar-frame mesh and its cell grid (core/dem/meshgrid.h):
- * transform, index, classify the empty cells, the signed gap that
+ * transform, index, classify the empty cells, box the runs of each cell's
+ * list (the chunk boxes the candidates' pass skips by), the signed gap that
  * placement uses and the inside test under it and under the escape check
  * (dem_mesh.c). Geometry only; the contact law is
  * the analytic walls' (dem_wall.h, used by dem_mesh.c).
