@@ -17,7 +17,7 @@
  * counted twice. Media–wall contacts have three fixed slots per medium
  * (side, top lid, bottom lid) with the same history; in a mesh chamber,
  * MSLOT slots per medium matched to the contacts of each step
- * (dem_mesh.c), so a contact keeps its history across triangle edges.
+ * (dem_mesh_walls.c), so a contact keeps its history across triangle edges.
  *
  * Workers, stages and determinism
  * -------------------------------

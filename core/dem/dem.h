@@ -152,7 +152,8 @@ long dem_rebuilds(const struct dem *d);
 
 /* Spectrum bin of a stressing energy (5 bins per decade, 1e-12..1 J):
  * bin k covers [10^(-12 + k/5), 10^(-12 + (k+1)/5)) J. Inline: the force
- * loop counts every contact's bin (dem_wall.h), in dem.c and dem_mesh.c. */
+ * loop counts every contact's bin (dem_wall.h), in dem.c and dem_mesh_walls.c.
+ */
 static inline int dem_spectrum_bin(double se)
 {
     if (!(se > 1e-12))

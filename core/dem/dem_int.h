@@ -82,7 +82,7 @@ enum { SLOT_SIDE = 0, SLOT_TOP = 1, SLOT_BOTTOM = 2, NSLOT = 3 };
 
 /* A mesh wall contact's slot: the history and what identifies the contact
  * from one step to the next (its normal, merged counting; its triangle,
- * per-triangle counting). dem_mesh.c. */
+ * per-triangle counting). dem_mesh_walls.c. */
 #define MSLOT 4
 struct mslot {
     struct wslot w;
@@ -191,7 +191,7 @@ MS_MUST_CHECK ms_err dem_list_rebuild(struct dem *d);
 
 struct ev_buf; /* dem_events.h */
 
-/* The wall contacts of medium i in a mesh chamber (dem_mesh.c); eb: the
+/* The wall contacts of medium i in a mesh chamber (dem_mesh_walls.c); eb: the
  * block's collision-log buffer, or NULL. dem_mesh_walls below calls it
  * only for a medium that has candidates or an active contact. */
 void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
@@ -243,7 +243,7 @@ MS_MUST_CHECK ms_err dem_mesh_near_reset(struct dem *d);
 #define MESH_NEAR_SLACK 1e-9
 
 /* The most entries a plane band passes on to the step's tests (more:
- * the whole list is tested, dem_mesh.c band_select). */
+ * the whole list is tested, dem_mesh_walls.c band_select). */
 #define MESH_BAND_CAP 64
 
 /* A near list this long or longer has a plane band: a shorter one is
@@ -265,7 +265,7 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand);
 /* Medium i's near list: the candidates it can touch while it stays near
  * where the list was taken (taken afresh when it has moved on), in
  * candidate order; its length, *cand pointing at it (NULL when 0). Called
- * by the worker that owns i (dem_mesh.c); inline, as it runs for every
+ * by the worker that owns i (dem_mesh_walls.c); inline, as it runs for every
  * medium at every step. */
 static inline int dem_mesh_near(struct dem *d, int i, const int **cand)
 {

@@ -1,7 +1,7 @@
 /*
  * dem_law.c — the pure functions of the contact law and the spectrum
  * (effective moduli, the spectrum's bin edges): a file of their own, so
- * that the engine (dem.c) and its mesh walls (dem_mesh.c) never call each
+ * that the engine (dem.c) and its mesh walls (dem_mesh_walls.c) never call each
  * other back. The bin of an energy (dem_spectrum_bin) is inline in dem.h:
  * it runs in the force loop at every counted contact.
  *

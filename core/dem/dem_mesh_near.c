@@ -34,7 +34,7 @@
  *
  * The plane band (why a step reads one number for most entries). A
  * step's first test rejects an entry whose plane is lim = r + the mesh's
- * largest bulge or farther from the medium (find_hits, dem_mesh.c); on a
+ * largest bulge or farther from the medium (find_hits, dem_mesh_walls.c); on a
  * fine wall that is nearly all of them (a 10 mm medium at the side of a
  * 4096-segment jar: ~47 entries, of which one or two pass). Each entry's
  * plane offset at the list's position, s_e = n_e . xref - off_e, is kept
@@ -206,7 +206,7 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
             continue;
         }
         /* the plane beside the index: a step's first test reads these
-         * 32 bytes, not the triangle's record (find_hits, dem_mesh.c) */
+         * 32 bytes, not the triangle's record (find_hits, dem_mesh_walls.c) */
         double *pl = &d->mpl[4 * ((size_t)c0 + (size_t)nn)];
         for (int k = 0; k < 3; k++)
             pl[k] = t->n[k];

@@ -1,9 +1,9 @@
 /*
  * dem_wall.h — contact events and the wall contact of the DEM engine
- * (private to dem.c and dem_mesh.c; a header so that both inline it).
+ * (private to dem.c and dem_mesh_walls.c; a header so that both inline it).
  *
  * One wall contact law for every chamber: the analytic walls (three slots
- * per medium, dem.c) and the triangles of a mesh (dem_mesh.c) both call
+ * per medium, dem.c) and the triangles of a mesh (dem_mesh_walls.c) both call
  * wall_contact() with a slot that owns the contact's history, a gap and an
  * outward jar-frame normal, so a mesh wall has the same Hertz–Mindlin law,
  * event counting, dissipation and drive-work bookkeeping as the analytic

@@ -7,7 +7,7 @@
  * Invariant: a triangle is smooth only where it and a neighbour bend by
  * less than MESH_MERGE_DEG and by a tessellation hop below
  * MESH_SMOOTH_HOP r (smooth_pair); elsewhere its corner normals are its
- * own normal and dem_mesh.c treats it as the flat facet it is. Geometry
+ * own normal and dem_mesh_walls.c treats it as the flat facet it is. Geometry
  * only; no state beyond the grid it fills.
  */
 #include "meshgrid.h"

@@ -4,7 +4,7 @@
  * list (the chunk boxes the candidates' pass skips by), the signed gap that
  * placement uses and the inside test under it and under the escape check
  * (dem_mesh.c). Geometry only; the contact law is
- * the analytic walls' (dem_wall.h, used by dem_mesh.c).
+ * the analytic walls' (dem_wall.h, used by dem_mesh_walls.c).
  */
 #include "meshgrid.h"
 

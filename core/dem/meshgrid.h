@@ -30,7 +30,7 @@
  * and for each edge (ab, bc, ca) the unit normal m[k] in the triangle's
  * plane pointing away from it with eo[k] = m[k] . (a point of the edge):
  * m[k] . p - eo[k] > 0 is outside that edge (the cheap test of
- * dem_mesh.c). The fields a step's first tests read (n, off, bulge, sag,
+ * dem_mesh_walls.c). The fields a step's first tests read (n, off, bulge, sag,
  * m, eo, the flags) come first, so that a triangle the step rejects costs
  * two or three cache lines of its 304 bytes, not five (the corners and
  * the corner normals are read only for the few that pass). */

@@ -217,7 +217,7 @@ static void near_step_check(const struct dem *d, int i, const int *cand, int nn,
     if (i % 4 == 3)
         w->centre_sum += nn;
     /* the plane band: an entry it leaves out fails the step's plane test
-     * here (find_hits in core/dem/dem_mesh.c) */
+     * here (find_hits in core/dem/dem_mesh_walls.c) */
     band_count(d, i, cand, nn, w->band);
     /* every triangle of the mesh within r is in it, itself or as its
      * plane patch */
