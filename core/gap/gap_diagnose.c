@@ -767,6 +767,24 @@ ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
                     const struct ms_result *results, struct gap_report *out,
                     char *msg, size_t msglen)
 {
+    return gap_diagnose_until(set, o, plan, results, NULL, NULL, out, msg,
+                              msglen);
+}
+
+/* MS_ECANCELLED once the caller asked to stop, else err. */
+static ms_err diag_step(struct gap_work *d, ms_err err)
+{
+    if (err == MS_OK || err == MS_ENOMEM)
+        return gap_work_stopped(d) ? MS_ECANCELLED : err;
+    return err;
+}
+
+ms_err gap_diagnose_until(const struct gap_set *set, const struct gap_opts *o,
+                          const struct gap_plan *plan,
+                          const struct ms_result *results, gap_stop_fn stop,
+                          void *stop_ctx, struct gap_report *out, char *msg,
+                          size_t msglen)
+{
     struct gap_work d;
     struct gap_set own = *set; /* its powder gets the fitted material */
     int n_apply = 0;
@@ -778,35 +796,39 @@ ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
         return MS_EINVAL;
     }
     err = diag_init(&d, &own, o, plan);
+    d.stop = stop;
+    d.stop_ctx = stop_ctx;
     if (err != MS_OK)
         goto out;
-    err = load_conditions(&d, o, results, msg, msglen);
+    err = diag_step(&d, load_conditions(&d, o, results, msg, msglen));
     if (err != MS_OK)
         goto out;
-    err = size_material(&d, &own, results, msg, msglen);
+    err = diag_step(&d, size_material(&d, &own, results, msg, msglen));
     if (err != MS_OK)
         goto out;
     raw_gap(&d);
-    err = where_dependence(&d);
+    err = diag_step(&d, where_dependence(&d));
     if (err != MS_OK)
         goto out;
-    err = holdout_raw(&d, msg, msglen);
+    err = diag_step(&d, holdout_raw(&d, msg, msglen));
     if (err != MS_OK)
         goto out;
     for (int e = 0; e < GAP_EFFECT_COUNT; e++) {
         struct gap_candidate *cd = &d.rep.cand[e];
+        if ((err = diag_step(&d, MS_OK)) != MS_OK)
+            goto out;
         if (candidate_fit(&d, (enum gap_effect)e, cd) == 0)
             candidate_identify(&d, cd);
         n_apply += gap_effect_applies(&own, (enum gap_effect)e);
     }
     d.rep.n_candidates = GAP_EFFECT_COUNT;
     choose_cause(&d);
-    err = gap_select_causes(&d);
+    err = diag_step(&d, gap_select_causes(&d));
     if (err != MS_OK)
         goto out;
     holdout_shrink(&d);
     gap_size_curves(&d);
-    err = gap_next_search(&d, msg, msglen);
+    err = diag_step(&d, gap_next_search(&d, msg, msglen));
     if (err != MS_OK)
         goto out;
     write_summary(&d.rep);
@@ -822,6 +844,8 @@ ms_err gap_diagnose(const struct gap_set *set, const struct gap_opts *o,
 out:
     if (err == MS_ENOMEM)
         snprintf(msg, msglen, "out of memory");
+    else if (err == MS_ECANCELLED)
+        snprintf(msg, msglen, "stopped");
     diag_free(&d);
     return err;
 }

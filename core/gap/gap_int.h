@@ -457,7 +457,19 @@ struct gap_work {
     double raw_hchi2;   /* held-out chi^2 of the raw DEM */
     double cause_hchi2; /* that of the compound cause (gap_select.c) */
     struct gap_report rep;
+    gap_stop_fn stop; /* the caller's stop request (NULL: none) */
+    void *stop_ctx;
+    int stopped; /* stop answered nonzero: every step from then fails */
 };
+
+/* 1 once the caller asked to stop (latched): a step that sees it gives up
+ * as if out of memory, and gap_diagnose_until answers MS_ECANCELLED. */
+static inline int gap_work_stopped(struct gap_work *w)
+{
+    if (!w->stopped && w->stop != NULL && w->stop(w->stop_ctx))
+        w->stopped = 1;
+    return w->stopped;
+}
 
 /* ------------------------------------ pattern search (gap_pattern.c) */
 

@@ -856,6 +856,10 @@ ms_err gap_next_search(struct gap_work *w, char *msg, size_t msglen)
         if (e == GAP_EFFECT_SCALE_FACTOR || cd->identifiable ||
             !isfinite(cd->score))
             continue;
+        if (gap_work_stopped(w)) {
+            err = MS_ECANCELLED;
+            break;
+        }
         nominal_in_box(w, (enum gap_effect)e, p);
         err = add_question(w, &x, qw, &nq, GAP_Q_IDENTIFY, &a, p, &null, NULL,
                            cd->holdout_chi2);

@@ -139,6 +139,8 @@ static int score(struct gap_work *w, const struct gap_combo *k,
 
     memset(out, 0, sizeof *out);
     out->k = *k;
+    if (gap_work_stopped(w)) /* the caller's stop: fails like ENOMEM */
+        return -1;
     if (gap_combo_bounds(w->set, w->conds, nc, k, &out->b))
         return 1;
     out->after = calloc(w->n, sizeof *out->after);

@@ -340,6 +340,7 @@ static void api_diagnoses_cancel(struct http_req *req)
     }
     for (size_t i = 0; i < x.nstopping; i++)
         executor_cancel(app->exec, x.stopping[i]);
+    gap_settle_abandon(id); /* a report being computed gives up */
     if ((o = gap_diag_read(req, c, id)) == NULL)
         goto out;
     json_object_set_new(o, "cancelled_jobs",

@@ -177,11 +177,14 @@ static enum store_err gap_settle_inputs(struct store_conn *c,
     return err;
 }
 
+static int gap_settle_unwanted(void *ctx); /* the report worker's, below */
+
 /*
  * The report from complete inputs, touching no store: *out_report (its
  * JSON text) or, when it cannot be made, *out_error (why); both malloc'd.
- * *out_cause gets the cause's name for the log. 0, or -1 when out of
- * memory.
+ * *out_cause gets the cause's name for the log. 0; 1 when the report is
+ * no longer wanted (gap_settle_unwanted said so: nothing to store); -1
+ * when out of memory.
  */
 static int gap_settle_compute(struct gap_settle_in *in,
                               const struct store_gap_runs *runs,
@@ -190,11 +193,16 @@ static int gap_settle_compute(struct gap_settle_in *in,
 {
     struct gap_report rep = {0};
     char omsg[256];
+    ms_err e;
 
     *out_cause = "none";
     if (in->msg[0] == '\0') {
-        if (gap_diagnose(&in->set, &in->opts, &in->plan, in->res, &rep, omsg,
-                         sizeof omsg) != MS_OK)
+        e = gap_diagnose_until(&in->set, &in->opts, &in->plan, in->res,
+                               gap_settle_unwanted, NULL, &rep, omsg,
+                               sizeof omsg);
+        if (e == MS_ECANCELLED)
+            return 1;
+        if (e != MS_OK)
             snprintf(in->msg, sizeof in->msg, "diagnosis: %s", omsg);
         else {
             json_t *j = gap_json_report_to(&rep);
@@ -240,7 +248,9 @@ gap_settle_scan(const struct store_gap_runs *runs, int *all_done)
  * The report worker: one thread that computes the reports of diagnoses
  * whose jobs are all done. wake says a pass is due (set under mu by
  * whoever finds such a diagnosis, and at start); busy says a pass is under
- * way, in_store that the thread is using the store; gap_settle_stop waits
+ * way, in_store that the thread is using the store (or the log);
+ * computing and abandoned which report is computed and whether a DELETE
+ * cancelled it (gap_settle_abandon); gap_settle_stop waits
  * until the thread has exited or is computing (busy, not in_store), and
  * after stop it never uses the store again. A report's computation itself
  * touches no store, so a stop does not wait for it: the thread is detached, the
@@ -251,8 +261,40 @@ static struct {
     pthread_cond_t cv;
     pthread_t thread;
     int started, stop, wake, busy, in_store, exited;
+    int64_t computing; /* the diagnosis whose report is computed, or 0 */
+    int abandoned;     /* a DELETE cancelled it meanwhile */
     struct store *st;
 } g_rep = {.mu = PTHREAD_MUTEX_INITIALIZER, .cv = PTHREAD_COND_INITIALIZER};
+
+/* gap_stop_fn (ctx unused): the report being computed is no longer
+ * wanted, because the daemon stops or a DELETE cancelled its diagnosis. */
+static int gap_settle_unwanted(void *ctx)
+{
+    int r;
+
+    (void)ctx;
+    pthread_mutex_lock(&g_rep.mu);
+    r = g_rep.stop || g_rep.abandoned;
+    pthread_mutex_unlock(&g_rep.mu);
+    return r;
+}
+
+/* Which report the worker computes (0: none), a fresh abandoned flag. */
+static void gap_settle_computing(int64_t id)
+{
+    pthread_mutex_lock(&g_rep.mu);
+    g_rep.computing = id;
+    g_rep.abandoned = 0;
+    pthread_mutex_unlock(&g_rep.mu);
+}
+
+void gap_settle_abandon(int64_t diag_id)
+{
+    pthread_mutex_lock(&g_rep.mu);
+    if (diag_id != 0 && g_rep.computing == diag_id)
+        g_rep.abandoned = 1;
+    pthread_mutex_unlock(&g_rep.mu);
+}
 
 static void gap_settle_wake(void)
 {
@@ -340,8 +382,21 @@ static int gap_settle_one_report(int64_t id)
             (long long)id);
     t0 = ms_mono_s();
     metrics_report_computing(1, 0.0);
+    gap_settle_computing(id);
     int cret = gap_settle_compute(&in, &runs, &report, &error, &cause);
+    gap_settle_computing(0);
     metrics_report_computing(-1, cret == 0 ? ms_mono_s() - t0 : -1.0);
+    if (cret > 0) {
+        /* Cancelled, or the daemon stops: then say nothing (the stop has
+         * logged that this diagnosis stays pending) and touch nothing. */
+        if (gap_settle_enter())
+            log_msg(LOG_INFO, "diagnosis",
+                    "diagnosis %lld: report abandoned after %.1f ms: "
+                    "cancelled",
+                    (long long)id, 1e3 * (ms_mono_s() - t0));
+        gap_settle_leave();
+        goto out;
+    }
     if (cret != 0) {
         log_msg(LOG_WARN, "diagnosis",
                 "diagnosis %lld: out of memory computing its report (retried "

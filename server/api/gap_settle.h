@@ -16,7 +16,10 @@
  *      reads the results and runs gap_diagnose() without holding a
  *      connection; then one short transaction stores the report, or why
  *      there is none, unless the diagnosis stopped being pending meanwhile
- *      (a DELETE wins).
+ *      (a DELETE wins). gap_diagnose_until asks between its fits whether
+ *      the report is still wanted: a DELETE of that diagnosis
+ *      (gap_settle_abandon) or a stop ends the computation within one
+ *      fit, and nothing is stored.
  *
  * Between the two a reader sees the diagnosis pending with every job done
  * (the API's state running, progress 1). Nothing is lost on a crash or
@@ -66,7 +69,12 @@ enum store_err gap_settle_job_final(void *ctx, struct store_conn *c,
 enum store_err gap_settle_start(struct store *st, size_t *out_checked);
 
 /* Stop the report worker: waits while it uses the store, not for a report
- * being computed (that diagnosis stays pending). Safe without a start. */
+ * being computed (that diagnosis stays pending; its computation gives up
+ * at its next fit). Safe without a start. */
 void gap_settle_stop(void);
+
+/* Diagnosis diag_id was cancelled (DELETE): if its report is being
+ * computed, the computation gives up at its next fit. Any thread. */
+void gap_settle_abandon(int64_t diag_id);
 
 #endif /* MS_GAP_SETTLE_H */

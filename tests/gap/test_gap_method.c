@@ -437,8 +437,74 @@ static void test_registry(void)
     CHECK(gap_effect_get(GAP_EFFECT_COUNT) == NULL);
 }
 
+/* gap_stop_fn: stop once it has been asked *ctx times (negative: never),
+ * counting the calls in calls. */
+struct stop_count {
+    long after, calls;
+};
+static int stop_after(void *ctx)
+{
+    struct stop_count *sc = ctx;
+
+    return sc->after >= 0 && sc->calls++ >= sc->after;
+}
+static int count_calls(void *ctx)
+{
+    ((struct stop_count *)ctx)->calls++;
+    return 0;
+}
+
+/* gap_diagnose_until: a stop that never comes changes nothing; one that
+ * comes at any of its checks answers MS_ECANCELLED ("stopped"), and one
+ * asked later than the last check lets the report finish. */
+static void test_stop(void)
+{
+    struct gap_set set;
+    struct gap_opts o;
+    struct gap_plan plan;
+    struct gap_report ref, rep;
+    struct stop_count sc = {-1, 0};
+    char msg[256] = "";
+
+    make_set(GAP_EFFECT_DRIVE_LOSSES, NULL, 0, 7, &set);
+    gap_opts_defaults(&o);
+    CHECK(gap_plan_make(&set, &o, &plan, msg, sizeof msg) == MS_OK);
+    struct ms_result *res = calloc(plan.n_runs, sizeof *res);
+    for (size_t r = 0; r < plan.n_runs; r++)
+        synth_run(&plan.runs[r].spec, &res[r]);
+    CHECK(gap_diagnose(&set, &o, &plan, res, &ref, msg, sizeof msg) == MS_OK);
+    CHECK(gap_diagnose_until(&set, &o, &plan, res, count_calls, &sc, &rep, msg,
+                             sizeof msg) == MS_OK);
+    long n = sc.calls;
+    printf("stop: %ld checks in one diagnosis\n", n);
+    CHECK(n >= GAP_EFFECT_COUNT + 4); /* each effect, each step at least */
+    CHECK(rep.cause == ref.cause && rep.n_causes == ref.n_causes &&
+          rep.shrink == ref.shrink && rep.rms_after == ref.rms_after &&
+          rep.next.n_questions == ref.next.n_questions);
+    gap_report_cleanup(&rep);
+    long at[] = {0, 1, n / 4, n / 2, n - 1};
+    for (size_t i = 0; i < sizeof at / sizeof at[0]; i++) {
+        struct stop_count st = {at[i], 0};
+        msg[0] = '\0';
+        CHECK(gap_diagnose_until(&set, &o, &plan, res, stop_after, &st, &rep,
+                                 msg, sizeof msg) == MS_ECANCELLED);
+        CHECK(strcmp(msg, "stopped") == 0);
+        CHECK(st.calls == at[i] + 1); /* no check after the stop was seen */
+    }
+    struct stop_count late = {n, 0};
+    CHECK(gap_diagnose_until(&set, &o, &plan, res, stop_after, &late, &rep, msg,
+                             sizeof msg) == MS_OK);
+    CHECK(rep.cause == ref.cause && rep.shrink == ref.shrink);
+    gap_report_cleanup(&rep);
+    gap_report_cleanup(&ref);
+    free(res);
+    gap_plan_cleanup(&plan);
+    gap_set_cleanup(&set);
+}
+
 int main(void)
 {
+    RUN(test_stop);
     RUN(test_names);
     RUN(test_registry);
     RUN(test_newton_closed_form);

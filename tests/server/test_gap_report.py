@@ -24,10 +24,12 @@ the database's write lock.
    diagnosis is done, with the lab set's 27 psd measurements and the
    material fitted.
 5. The same lab set with other options (max_causes 2): once the log says
-   its report is being computed, DELETE cancels it (200); the worker's report, when it comes,
-   does not overwrite the cancel (the log says the report was computed, the
-   GET still says cancelled); a SIGTERM then exits 0, and after a restart
-   the first diagnosis is still done and the second still cancelled.
+   its report is being computed, DELETE cancels it (200), and the
+   computation gives up at its next fit (gap_diagnose_until): the log says
+   the report was abandoned and has no line of it done, the GET still says
+   cancelled, the gauge is back at 0 and only finished reports are counted;
+   a SIGTERM then exits 0, and after a restart the first diagnosis is still
+   done and the second still cancelled.
 6. A third (other options) whose report is being computed when SIGTERM
    comes: the daemon exits 0 without waiting for it (the log says so, and
    has no line of that report done), and the next start computes it.
@@ -143,14 +145,21 @@ def run(f, binary):
         f.check(st == 200 and c.get("state") == "cancelled",
                 "DELETE while its report is computed -> cancelled: %s %s" %
                 (st, c))
-        mark = "diagnosis %d: 9 runs" % (second or 0)
-        msd.wait_for(lambda: mark in msd.log_text(d), 240,
-                     "the worker to finish the cancelled one's report")
+        gone = "diagnosis %d: report abandoned" % (second or 0)
+        f.check(msd.wait_for(lambda: gone in msd.log_text(d), 240,
+                             "the worker to abandon the cancelled report"),
+                "DELETE: the report being computed is abandoned")
+        print("".join(ln for ln in msd.log_text(d).splitlines(True)
+                      if "report abandoned" in ln or "computed in" in ln))
+        f.check("diagnosis %d: 9 runs" % (second or 0) not in
+                msd.log_text(d),
+                "the cancelled report was not finished")
         f.check(state_of(d, second or 0).get("state") == "cancelled",
-                "the computed report does not overwrite the cancel")
+                "still cancelled after the worker gave up")
         f.check(msd.metric(d, "millsim_diagnosis_reports_computing") == 0 and
-                msd.metric(d, "millsim_diagnosis_report_seconds_count") >= 2,
-                "after the reports: the gauge 0, >= 2 reports counted")
+                msd.metric(d, "millsim_diagnosis_report_seconds_count") == 1,
+                "after the reports: the gauge 0, the one finished report "
+                "counted (since the restart), not the abandoned one")
     finally:
         f.check(d.stop() == 0, "SIGTERM: exit 0")
     d.start()

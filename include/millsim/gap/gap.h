@@ -522,6 +522,26 @@ MS_MUST_CHECK ms_err gap_diagnose(const struct gap_set *set,
                                   const struct ms_result *results,
                                   struct gap_report *out, char *msg,
                                   size_t msglen);
+
+/* A caller's stop request for gap_diagnose_until: nonzero once the
+ * caller no longer wants the report. Called from the diagnosing thread. */
+typedef int (*gap_stop_fn)(void *ctx);
+
+/*
+ * gap_diagnose() that asks stop(stop_ctx) between its steps: before each
+ * step of the method, each effect's fit and each combination it scores,
+ * and each question of the next-experiment search; a step is one fit, so
+ * a stop is seen within one fit's time. Once stop answers nonzero it
+ * returns MS_ECANCELLED ("stopped"), *out untouched. stop NULL: never
+ * stops, exactly gap_diagnose().
+ */
+MS_MUST_CHECK ms_err gap_diagnose_until(const struct gap_set *set,
+                                        const struct gap_opts *opts,
+                                        const struct gap_plan *plan,
+                                        const struct ms_result *results,
+                                        gap_stop_fn stop, void *stop_ctx,
+                                        struct gap_report *out, char *msg,
+                                        size_t msglen);
 /* NULL-safe. */
 void gap_report_cleanup(struct gap_report *rep);
 
