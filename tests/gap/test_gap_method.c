@@ -482,14 +482,13 @@ static void test_stop(void)
           rep.shrink == ref.shrink && rep.rms_after == ref.rms_after &&
           rep.next.n_questions == ref.next.n_questions);
     gap_report_cleanup(&rep);
-    long at[] = {0, 1, n / 4, n / 2, n - 1};
-    for (size_t i = 0; i < sizeof at / sizeof at[0]; i++) {
-        struct stop_count st = {at[i], 0};
+    for (long k = 0; k < n; k++) { /* a stop seen at each check */
+        struct stop_count st = {k, 0};
         msg[0] = '\0';
         CHECK(gap_diagnose_until(&set, &o, &plan, res, stop_after, &st, &rep,
                                  msg, sizeof msg) == MS_ECANCELLED);
         CHECK(strcmp(msg, "stopped") == 0);
-        CHECK(st.calls == at[i] + 1); /* no check after the stop was seen */
+        CHECK(st.calls == k + 1); /* no check after the stop was seen */
     }
     struct stop_count late = {n, 0};
     CHECK(gap_diagnose_until(&set, &o, &plan, res, stop_after, &late, &rep, msg,
