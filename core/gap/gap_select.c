@@ -291,8 +291,11 @@ static int forward_step(struct gap_work *w, const struct scored *cur,
         start_of(cur, &rep->cand[e], start);
         k.e[k.n++] = (enum gap_effect)e;
         int rc = score(w, &k, start, &sc);
-        if (rc < 0)
+        if (rc < 0) {
+            if (found)
+                free(best->after);
             return -1;
+        }
         if (rc > 0)
             continue; /* no re-runs: not evaluated */
         gains[e] = gain(cur, &sc, rep->passes);
