@@ -139,6 +139,8 @@ static int score(struct gap_work *w, const struct gap_combo *k,
 
     memset(out, 0, sizeof *out);
     out->k = *k;
+    if (gap_work_stopped(w)) /* the caller's stop: fails like ENOMEM */
+        return -1;
     if (gap_combo_bounds(w->set, w->conds, nc, k, &out->b))
         return 1;
     out->after = calloc(w->n, sizeof *out->after);
@@ -289,8 +291,11 @@ static int forward_step(struct gap_work *w, const struct scored *cur,
         start_of(cur, &rep->cand[e], start);
         k.e[k.n++] = (enum gap_effect)e;
         int rc = score(w, &k, start, &sc);
-        if (rc < 0)
+        if (rc < 0) {
+            if (found)
+                free(best->after);
             return -1;
+        }
         if (rc > 0)
             continue; /* no re-runs: not evaluated */
         gains[e] = gain(cur, &sc, rep->passes);
