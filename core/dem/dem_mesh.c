@@ -1,5 +1,5 @@
 /*
- * dem_mesh.c — wall contacts of a mesh chamber (docs/meshes.md#contacts).
+ * dem_mesh.c — the candidates of mesh wall contacts (docs/meshes.md#speed).
  *
  * In the jar frame, as for the analytic walls. At each neighbour-list
  * rebuild every medium takes from its cell of the mesh grid
@@ -7,58 +7,11 @@
  * candidates, valid, like the neighbour list, until the next rebuild
  * (no medium moves more than skin/2 relative to the jar before it), so a
  * step tests a medium against a few triangles, and one far from the walls
- * against none. A triangle is in contact when the closest
- * point q on it (face, edge or vertex; Ericson §5.1.5) lies within r of p:
- * a face contact has the triangle's outward normal and the signed plane
- * gap, an edge or vertex contact the direction p -> q and |q - p|.
- *
- * Merging (MS_MESH_MERGED, the default). The triangles of one smooth
- * surface that a medium touches at once are one contact, not several:
- * the candidates are taken deepest first; an edge or vertex candidate
- * whose point lies on the border of a triangle that the medium touches in
- * its face is dropped (that face carries the contact: the rim edge
- * between a jar's lid and side, seen from the lid's triangles, would
- * otherwise be a third contact beside the two faces), and a candidate
- * whose normal is within MERGE_DEG of an accepted contact's is part of
- * that contact and dropped. So a medium on the shared edge of two facets (the
- * same closest point on both), or in the shallow crease between two facets of a
- * faceted cylinder, makes one contact, while the lid and the side of a jar
- * (90 degrees apart) make two, as with the analytic walls. The force is
- * the deepest candidate's.
- *
- * The smooth surface (merged counting). A mesh of a round jar is its
- * chords: a medium rolling along it meets, at each valley between two
- * facets, a wall turned by theta towards it, a new impact at v theta, and
- * hops off (tests/core/test_mesh_refine.c: 686 events for one turn round
- * a 1024-segment cylinder, the analytic one 1). So a triangle of a smooth
- * patch (corner normals that differ from its own: mesh_smooth.c, only
- * where the facets' hop is below MESH_SMOOTH_HOP r, so a coarse polygon
- * stays the flat jar it describes) is measured
- * to the surface it stands for, Phong tessellation's (Boubekeur & Alexa,
- * "Phong Tessellation", ACM TOG 27(5), 2008, Eq. 2, shape factor 1/2: the
- * circle through the corners to second order): the point q of the
- * triangle whose interpolated normal ns passes through p (fixed-point
- * steps), the gap ns . (q + dq - p) to the displaced point, and ns the
- * contact normal (the contact law's R* stays r, as on a flat wall). Flat
- * patches and
- * real corners (corner normals equal to the triangle's) are the flat
- * triangles, exactly as before.
- *
- * Per-triangle counting (MS_MESH_PER_TRIANGLE, EDEM's): every triangle in
- * contact is its own contact, with its own spring and its own event; a
- * medium rolling across facets begins a new event at each one, and at a
- * shared edge it is pushed by both triangles. It is offered to show the
- * difference the merging makes, not as the physics; its triangles are
- * flat.
- *
- * History. Each medium has MSLOT slots (dem_int.h). A contact of this step
- * takes the active slot it continues (merged: the one whose normal is
- * nearest, within MATCH_DEG; per triangle: the one of its triangle), or
- * else a free slot, where it begins an event. An active slot no contact
- * took has ended (event_end). So a merged contact keeps its tangential
- * spring and its event as it moves across triangle edges. More than
- * MSLOT simultaneous contacts (a medium in a corner of four walls) drop
- * the shallowest. The order of everything is fixed by the data, so the
+ * against none; the flat coplanar triangles it can touch only in their
+ * face are listed once, as their plane patch (fold_patches). The same
+ * pass answers the escape check. A step's contacts are
+ * dem_mesh_walls.c's, from the near lists (dem_mesh_near.c) taken from
+ * these candidates. The order of everything is fixed by the data, so the
  * determinism of dem.c holds.
  */
 #include <math.h>
@@ -66,309 +19,6 @@
 
 #include "dem_wall.h"
 #include "meshgrid.h"
-
-#define MAXHIT       16
-#define MERGE_DEG    MESH_MERGE_DEG /* one smooth surface: normals within */
-#define MATCH_DEG    45.0 /* the same contact as last step's: within this */
-#define SMOOTH_STEPS 4    /* fixed-point steps to the smooth closest point */
-/* ... or fewer, once a step moves the point by less than this times r:
- * the gap is stationary at the foot point, so a foot point off by e
- * changes it by about e^2 / R (R the surface's curvature radius), 1e-8 r
- * for R >= r */
-#define SMOOTH_TOL 1e-4
-
-struct hit {
-    double gap;
-    double n[3]; /* outward, jar frame */
-    double q[3]; /* contact point (edge or vertex hits) */
-    int tri;
-    int face; /* closest point inside the face */
-};
-
-/* Room for hit x among h[0..*nh): append, or when full replace the
- * shallowest if x is deeper; NULL if x is not kept. */
-static struct hit *hit_slot(struct hit *h, int *nh, double gap)
-{
-    if (*nh < MAXHIT)
-        return &h[(*nh)++];
-    int worst = 0;
-    for (int k = 1; k < MAXHIT; k++)
-        if (h[k].gap > h[worst].gap)
-            worst = k;
-    return gap < h[worst].gap ? &h[worst] : NULL;
-}
-
-/* Triangle t of a smooth patch: is the smooth surface there within r of
- * p? Gap and normal along its normal (face) or along p -> q (edge or
- * vertex) into *x. */
-static int smooth_hit(const struct mtri *t, const double p[3], double r,
-                      double s, int in_face, struct hit *x)
-{
-    double q[3], dx[3], ns[3], dq[3];
-    int region = MT_FACE;
-    /* The smooth surface is within t->sag of the triangle, so a medium
-     * r + sag or farther from the flat triangle cannot touch it (the
-     * common case of a candidate within the skin): no Phong evaluation. */
-    if (in_face) {
-        if (-s >= r + t->sag)
-            return 0;
-        for (int k = 0; k < 3; k++)
-            q[k] = p[k] - s * t->n[k];
-    } else {
-        region = mtri_closest(t, p, q);
-        for (int k = 0; k < 3; k++)
-            dx[k] = q[k] - p[k];
-        const double far = r + t->sag;
-        if (vdot(dx, dx) >= far * far)
-            return 0;
-    }
-    mtri_smooth_at(t, q, ns, dq);
-    /* In the face: the point whose smooth normal passes through p, by
-     * fixed-point steps (q on the plane along ns from p; each step
-     * multiplies the error by about |p - q| / R, R the curvature radius
-     * the corner normals give), while q stays in the face. */
-    for (int it = 0; in_face && it < SMOOTH_STEPS; it++) {
-        double c = vdot(t->n, ns), q1[3];
-        for (int k = 0; k < 3; k++)
-            q1[k] = p[k] - (s / c) * ns[k];
-        if (vdot(t->m[0], q1) > t->eo[0] || vdot(t->m[1], q1) > t->eo[1] ||
-            vdot(t->m[2], q1) > t->eo[2])
-            break;
-        double step2 = 0.0;
-        for (int k = 0; k < 3; k++) {
-            step2 += (q1[k] - q[k]) * (q1[k] - q[k]);
-            q[k] = q1[k];
-        }
-        mtri_smooth_at(t, q, ns, dq);
-        if (step2 < SMOOTH_TOL * SMOOTH_TOL * r * r)
-            break;
-    }
-    for (int k = 0; k < 3; k++)
-        dx[k] = q[k] - p[k];
-    double gap, n[3];
-    double d2 = vdot(dx, dx);
-    if (region == MT_FACE || d2 <= 0.0) {
-        double qs[3] = {dx[0] + dq[0], dx[1] + dq[1], dx[2] + dq[2]};
-        gap = vdot(ns, qs);
-        for (int k = 0; k < 3; k++)
-            n[k] = ns[k];
-        x->face = 1;
-    } else {
-        double dist = sqrt(d2);
-        for (int k = 0; k < 3; k++)
-            n[k] = dx[k] / dist;
-        gap = dist + vdot(n, dq);
-        x->face = 0;
-    }
-    if (gap >= r)
-        return 0;
-    x->gap = gap;
-    for (int k = 0; k < 3; k++) {
-        x->n[k] = n[k];
-        x->q[k] = q[k];
-    }
-    return 1;
-}
-
-/* The triangles within r of p, the MAXHIT deepest (at the centre of a
- * lid's fan, every fan triangle is within r). A triangle of a smooth
- * patch (t->smooth) is searched within r + its bulge and then measured
- * to the smooth surface (smooth_hit). pl: the entries' planes (n, off;
- * dem_mesh_near.c), or NULL. */
-static int find_hits(const struct mesh_grid *g, const int *cand, int ncand,
-                     const double *pl, const double p[3], double r,
-                     struct hit *h)
-{
-    int nh = 0;
-    const double r2 = r * r;
-    /* the widest plane test below (r + the largest bulge): an entry whose
-     * plane is that far is rejected from its copied plane alone, the
-     * same bits as the triangle's own (the same vdot of the same
-     * numbers) */
-    const double lim_max = r + g->bulge_max;
-    for (int e = 0; e < ncand; e++) {
-        if (pl) {
-            double s = vdot(&pl[4 * e], p) - pl[4 * e + 3];
-            if (s <= -lim_max || s >= lim_max)
-                continue;
-        }
-        if (cand[e] < 0) { /* a plane patch: its face (dem_mesh_candidates) */
-            const struct mtri *t = &g->t[-1 - cand[e]];
-            double s = vdot(t->n, p) - t->off;
-            if (s <= -r || s >= r)
-                continue;
-            struct hit *x = hit_slot(h, &nh, -s);
-            if (x) {
-                x->tri = -1 - cand[e];
-                x->gap = -s;
-                x->face = 1;
-                for (int k = 0; k < 3; k++)
-                    x->n[k] = t->n[k];
-            }
-            continue;
-        }
-        const struct mtri *t = &g->t[cand[e]];
-        const double lim = r + t->bulge;   /* 0 unless convex smooth */
-        double s = vdot(t->n, p) - t->off; /* > 0: beyond the plane */
-        if (s <= -lim || s >= lim)
-            continue;
-        /* Outside an edge by lim or more: too far. Inside all three: the
-         * face, at distance |s|. Else the closest point decides. */
-        double e0 = vdot(t->m[0], p) - t->eo[0],
-               e1 = vdot(t->m[1], p) - t->eo[1],
-               e2 = vdot(t->m[2], p) - t->eo[2];
-        if (e0 >= lim || e1 >= lim || e2 >= lim)
-            continue;
-        int in_face = e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0;
-        if (!in_face) {
-            /* Outside an edge by em: the triangle lies behind every edge
-             * line, so the point of its plane nearest p is em or more
-             * from it, and the triangle is at least sqrt(s^2 + em^2)
-             * away (Pythagoras). Beyond the farthest the closest-point
-             * test below accepts (r, or r + sag measured to the smooth
-             * surface), with a slack far above rounding, it is dropped
-             * without that test: the same hits, cheaper (a fine side
-             * wall's near list is mostly the strips beside the one the
-             * medium faces). */
-            const double em = fmax(e0, fmax(e1, e2));
-            const double far = t->smooth ? r + t->sag : r;
-            if (s * s + em * em > far * far * (1.0 + 1e-9))
-                continue;
-        }
-        if (t->smooth) {
-            struct hit y;
-            if (!smooth_hit(t, p, r, s, in_face, &y))
-                continue;
-            struct hit *x = hit_slot(h, &nh, y.gap);
-            if (x) {
-                *x = y;
-                x->tri = cand[e];
-            }
-            continue;
-        }
-        if (in_face) {
-            struct hit *x = hit_slot(h, &nh, -s);
-            if (x) {
-                x->tri = cand[e];
-                x->gap = -s;
-                x->face = 1;
-                for (int k = 0; k < 3; k++)
-                    x->n[k] = t->n[k];
-            }
-            continue;
-        }
-        double q[3], dx[3];
-        int region = mtri_closest(t, p, q);
-        for (int k = 0; k < 3; k++)
-            dx[k] = q[k] - p[k];
-        double d2 = vdot(dx, dx);
-        if (d2 >= r2)
-            continue;
-        int face = region == MT_FACE || d2 <= 0.0;
-        double dist = face ? -s : sqrt(d2);
-        struct hit *x = hit_slot(h, &nh, dist);
-        if (!x)
-            continue;
-        x->tri = cand[e];
-        x->gap = dist;
-        x->face = face;
-        for (int k = 0; k < 3; k++) {
-            x->n[k] = face ? t->n[k] : dx[k] / dist;
-            x->q[k] = q[k];
-        }
-    }
-    return nh;
-}
-
-/* Is the edge or vertex point q on the border of a triangle that some
- * face hit touches? Then that face already carries the contact. */
-static int covered(const struct mesh_grid *g, const struct hit *h, int nh,
-                   const double q[3], double tol2)
-{
-    /* (a slack of 1e-3 tol, far above the plane distance's rounding: a
-     * few 1e-17 m in a jar of 0.1 m, against tol = 1e-6 r) */
-    const double tol = sqrt(tol2) * (1.0 + 1e-3);
-    for (int b = 0; b < nh; b++) {
-        if (!h[b].face)
-            continue;
-        /* q farther than tol from the triangle's plane is farther from
-         * the triangle: no closest point needed (the side wall's edges
-         * beside a lid's face hit) */
-        const struct mtri *t = &g->t[h[b].tri];
-        const double s = vdot(t->n, q) - t->off;
-        if (s > tol || s < -tol)
-            continue;
-        double c[3], d[3];
-        mtri_closest(t, q, c);
-        for (int k = 0; k < 3; k++)
-            d[k] = c[k] - q[k];
-        if (vdot(d, d) <= tol2)
-            return 1;
-    }
-    return 0;
-}
-
-/* Merged counting: deepest first (insertion sort on gap, ties by
- * triangle); an edge or vertex hit on the border of a face hit's triangle
- * is dropped, and so is a hit within MERGE_DEG of a kept contact. */
-static int merge_hits(const struct mesh_grid *g, struct hit *h, int nh,
-                      double r)
-{
-    for (int a = 1; a < nh; a++) {
-        struct hit t = h[a];
-        int b = a - 1;
-        while (b >= 0 &&
-               (h[b].gap > t.gap || (h[b].gap == t.gap && h[b].tri > t.tri))) {
-            h[b + 1] = h[b];
-            b--;
-        }
-        h[b + 1] = t;
-    }
-    const double cmerge = cos(MERGE_DEG * MS_PI / 180.0);
-    const double tol2 = 1e-12 * r * r;
-    char drop[MAXHIT] = {0};
-    for (int a = 0; a < nh; a++)
-        drop[a] = !h[a].face && covered(g, h, nh, h[a].q, tol2);
-    int kept = 0;
-    for (int a = 0; a < nh; a++) {
-        int same = drop[a];
-        for (int b = 0; b < kept && !same; b++)
-            same = vdot(h[a].n, h[b].n) > cmerge;
-        if (!same)
-            h[kept++] = h[a];
-    }
-    return kept;
-}
-
-/* The slot that contact x continues, else a free one; -1 when all are
- * taken. */
-static int pick_slot(const struct mslot *sl, const int *taken,
-                     const struct hit *x, int per_triangle)
-{
-    const double cmatch = cos(MATCH_DEG * MS_PI / 180.0);
-    int best = -1;
-    double best_c = cmatch;
-    for (int s = 0; s < MSLOT; s++) {
-        if (taken[s] || !sl[s].w.active)
-            continue;
-        if (per_triangle) {
-            if (sl[s].tri == x->tri)
-                return s;
-        } else {
-            double c = vdot(sl[s].key, x->n);
-            if (c > best_c) {
-                best_c = c;
-                best = s;
-            }
-        }
-    }
-    if (best >= 0)
-        return best;
-    for (int s = 0; s < MSLOT; s++)
-        if (!taken[s] && !sl[s].w.active)
-            return s;
-    return -1;
-}
 
 /* Room for medium's candidate nm in d->mlist. */
 static ms_err mlist_room(struct dem *d, long nm)
@@ -447,10 +97,19 @@ static int fold_patches(const struct mesh_grid *g, const int *list, int n,
         for (int k = 0; k < 3; k++)
             x0[k] = p[k] - s * t->n[k];
         const double *c[4] = {t->a, t->b, t->c, t->a};
-        for (int k = 0; k < 3 && ok[a] >= 0; k++)
-            if ((t->pedge >> k & 1) &&
-                seg_dist2(x0, c[k], c[k + 1]) <= move * move)
+        for (int k = 0; k < 3 && ok[a] >= 0; k++) {
+            if (!(t->pedge >> k & 1))
+                continue;
+            /* the segment is at least as far as its line, |m_k . x0 -
+             * eo_k| (m_k . x0 = m_k . p): beyond move by a margin far
+             * above rounding, no segment distance needed (a lid's fan:
+             * every sliver's rim edge, far from a medium over the lid) */
+            const double el = fabs(vdot(t->m[k], p) - t->eo[k]);
+            if (el > move * (1.0 + 1e-9))
+                continue;
+            if (seg_dist2(x0, c[k], c[k + 1]) <= move * move)
                 ok[a] = -1;
+        }
         if (ok[a] >= 0 && vdot(t->m[0], p) <= t->eo[0] &&
             vdot(t->m[1], p) <= t->eo[1] && vdot(t->m[2], p) <= t->eo[2])
             ok[a] = 1; /* m[k] lies in the plane: m[k] . x0 = m[k] . p */
@@ -524,6 +183,10 @@ ms_err dem_mesh_candidates(struct dem *d)
      * searched, at most MESH_BULGE_MAX r; 0 for a mesh with no convex
      * smooth patch) */
     const double cut = d->r + 0.5 * d->skin + g->bulge_max;
+    /* the chunk boxes hold what is within reach of their cell: usable for
+     * a cut within it (with a margin far above the rounding of distances) */
+    const float *cb = g->cbox && cut <= g->reach ? g->cbox : NULL;
+    const double far2 = cut * cut * (1.0 + 1e-9);
     long nm = 0;
     int out = 0; /* some medium has left the chamber (mesh_escaped) */
     for (int i = 0; i < d->n; i++) {
@@ -538,14 +201,23 @@ ms_err dem_mesh_candidates(struct dem *d)
         }
         const long m0 = nm;
         struct nearest nb = {cut * cut, 0.0, 0};
-        for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
-            double e2;
-            if (!cand_within(&g->t[g->clist[e]], p, cut, &nb, &e2))
+        const int e1 = g->cstart[c + 1];
+        for (int b = g->cstart[c], j = cb ? g->cchunk[c] : 0; b < e1;
+             b += MESH_CHUNK, j++) {
+            /* a run whose box is beyond the cut: every triangle of it is
+             * (meshgrid.h), and cand_within would reject it, leaving nb */
+            if (cb && mesh_chunk_dist2(&cb[6 * (size_t)j], p) > far2)
                 continue;
-            if (mlist_room(d, nm) != MS_OK)
-                return MS_ENOMEM;
-            d->mlb[nm] = sqrt(e2); /* its distance (dem_mesh_near.c) */
-            d->mlist[nm++] = g->clist[e];
+            const int be = b + MESH_CHUNK < e1 ? b + MESH_CHUNK : e1;
+            for (int e = b; e < be; e++) {
+                double e2;
+                if (!cand_within(&g->t[g->clist[e]], p, cut, &nb, &e2))
+                    continue;
+                if (mlist_room(d, nm) != MS_OK)
+                    return MS_ENOMEM;
+                d->mlb[nm] = sqrt(e2); /* its distance (dem_mesh_near.c) */
+                d->mlist[nm++] = g->clist[e];
+            }
         }
         out |= !out && mesh_escaped(g, p, &nb, cut, d->r);
         /* a folding plane patch is listed once, as -1 - its patch number,
@@ -577,69 +249,4 @@ ms_err dem_mesh_candidates(struct dem *d)
     if (out)
         return MS_EUNSTABLE;
     return dem_mesh_near_reset(d); /* the steps' near lists */
-}
-
-/* Of medium i's near list (*cand, *pl; nc entries), the entries within
- * its plane band (dem_mesh_near.c), copied in list order into bc and
- * bpl, *cand and *pl pointing at them: their number. Every entry left
- * out fails find_hits's plane test, so find_hits finds the same hits in
- * the same order. The whole list when the band holds more than
- * MESH_BAND_CAP or there is none. */
-static int band_select(const struct dem *d, int i, const int **cand,
-                       const double **pl, int nc, int *bc, double *bpl)
-{
-    double lo, hi;
-    if (!dem_mesh_near_band(d, i, &lo, &hi))
-        return nc;
-    const double *sr = &d->msr[d->mstart[i]];
-    int k = 0;
-    for (int e = 0; e < nc; e++) {
-        if (sr[e] <= lo || sr[e] >= hi)
-            continue;
-        if (k == MESH_BAND_CAP)
-            return nc;
-        bc[k] = (*cand)[e];
-        for (int c = 0; c < 4; c++)
-            bpl[4 * k + c] = (*pl)[4 * e + c];
-        k++;
-    }
-    *cand = bc;
-    *pl = bpl;
-    return k;
-}
-
-void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
-                       struct ev_buf *eb, double *uel)
-{
-    const struct mesh_grid *g = d->p.geom.mesh;
-    struct mslot *sl = &d->msl[MSLOT * i];
-    struct hit h[MAXHIT];
-    const int *cand;
-    int nc = dem_mesh_near(d, i, &cand); /* dem_mesh_near.c */
-    const int c0 = d->mstart[i];
-    const double *pl =
-        nc > 0 && cand == &d->mnear[c0] ? &d->mpl[4 * (size_t)c0] : NULL;
-    int bc[MESH_BAND_CAP];
-    double bpl[4 * MESH_BAND_CAP];
-    if (pl && nc >= MESH_BAND_MIN)
-        nc = band_select(d, i, &cand, &pl, nc, bc, bpl);
-    int nh = nc > 0 ? find_hits(g, cand, nc, pl, &d->xj[3 * i], d->r, h) : 0;
-    if (!g->per_triangle && nh > 1)
-        nh = merge_hits(g, h, nh, d->r);
-    int taken[MSLOT] = {0};
-    for (int a = 0; a < nh; a++) {
-        int s = pick_slot(sl, taken, &h[a], g->per_triangle);
-        if (s < 0)
-            continue; /* more contacts than slots: drop the shallowest */
-        taken[s] = 1;
-        for (int k = 0; k < 3; k++)
-            sl[s].key[k] = h[a].n[k];
-        sl[s].tri = h[a].tri;
-        wall_contact(d, i, &sl[s].w, MS_WALL_MESH, h[a].gap, h[a].n, 0.0, d->f,
-                     d->tq, ta, eb, uel);
-    }
-    for (int s = 0; s < MSLOT; s++)
-        if (!taken[s] && sl[s].w.active)
-            event_end(d, ta, eb, &sl[s].w.active, sl[s].w.xi, &sl[s].w.ut,
-                      &sl[s].w.diss);
 }
