@@ -678,6 +678,11 @@ size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
      * quadrature in the sigma of the level (first-order propagation of
      * independent modes, GUM, JCGM 100:2008, §5.1.2). */
     int dem = ok && size_dem(set, cd, m, qp ? sq : NULL, sx) == 0;
+    /* Without the replicates' shape modes (R = 1) the level mode stays in
+     * quadrature per row, main's rule before the whitening: whitened
+     * alone it exposes the seed's shape error, which the per-row sigma
+     * partly covers (docs/gap.md#size-effects-through-both-doors). */
+    int quad = dem && !cd->size_cache->rep_ok;
 
     if (m->observable == GAP_OBS_X50) {
         xm = m->value;
@@ -699,9 +704,9 @@ size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
     r->floor2 = sl * sl;
     if (m->observable == GAP_OBS_X50) {
         e[0] = lr;
-        d[0] = sl0 * sl0;
+        d[0] = quad ? sl * sl : sl0 * sl0;
         for (int j = 0; j < GAP_MODES; j++)
-            u[j] = dem ? sx[j] : 0.0;
+            u[j] = dem && !quad ? sx[j] : 0.0;
         r->nz = 1;
         return 1;
     }
@@ -709,8 +714,11 @@ size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
         /* a failed kinetics: a fixed large row, outside the mode */
         e[j] = ok ? m->passing[j] - q[j] : SIZE_FAIL_LOG;
         d[j] = ok ? m->sigma_passing[j] * m->sigma_passing[j] : 1e-4;
+        if (ok && quad)
+            d[j] += sq[j * GAP_MODES] * sq[j * GAP_MODES];
         for (int k = 0; k < GAP_MODES; k++)
-            u[j * GAP_MODES + k] = ok && dem ? sq[j * GAP_MODES + k] : 0.0;
+            u[j * GAP_MODES + k] =
+                ok && dem && !quad ? sq[j * GAP_MODES + k] : 0.0;
     }
     r->nz = m->n_sizes;
     return m->n_sizes;

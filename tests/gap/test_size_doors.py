@@ -50,6 +50,9 @@ POWDER = {"mass_g": 5, "density_kg_m3": 2700, "bulk_porosity": 0.5,
 FAST_K = 25.0  # the fast material: f_mat x 25, times / 25
 LONG_TIMES = "300,1200,3600"
 FAST_TIMES = "2.4,12,48"
+# Baseline replicates of the diagnosis (both doors): their spread is the
+# DEM's shape error on the size rows (core/gap/gap_shape.c).
+BASE_REPS = int(os.environ.get("MS_DOORS_BASELINE_REPLICATES", "1"))
 
 
 def fast_powder():
@@ -103,7 +106,8 @@ def service_options(floors):
     if not floors:
         w.update(warmup_rev=0.0, measure_media_s=0.0, measure_rev=0.0)
     return {"windows": w,
-            "replicates": {"baseline": 1, "friction": 1, "restitution": 1}}
+            "replicates": {"baseline": BASE_REPS, "friction": 1,
+                           "restitution": 1}}
 
 
 def shrink_ok(r):
@@ -204,7 +208,8 @@ def run(f, millsimd):
         for case in CASES:
             name, floors, expect = case[0], case[7], case[8]
             out, secs = sh([ms, "diagnose", os.path.join(d, name + ".json"),
-                            "--json", "--replicates", "1,1,1"] +
+                            "--json", "--replicates",
+                            "%d,1,1" % BASE_REPS] +
                            windows_args(floors),
                            os.path.join(d, name + ".cli.json"))
             cli = json.loads(out)
