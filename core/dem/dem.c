@@ -157,6 +157,7 @@ void dem_free(struct dem *d)
     free(d->msr);
     free(d->mlb);
     free(d->mband);
+    free(d->mact);
     free(d->mnn);
     free(d->mref);
     free(d->pairs_tmp);

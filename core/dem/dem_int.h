@@ -119,6 +119,8 @@ struct dem {
                          and largest offset (6; dem_mesh_near.c) */
     double *mlb;      /* mesh: a lower bound of each candidate's distance
                          from mref (dem_mesh_near.c), beside mlist */
+    unsigned char *mact; /* mesh: 1 where some slot of the medium's is active
+                            (dem_mesh_walls below; dem_mesh_near.c) */
     long mncap;
 
     int *nstart; /* n + 1 */
@@ -204,11 +206,10 @@ void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
 static inline void dem_mesh_walls(struct dem *d, int i, struct dem_tally *ta,
                                   struct ev_buf *eb, double *uel)
 {
-    const struct mslot *sl = &d->msl[MSLOT * i];
-    int active = 0;
-    for (int s = 0; s < MSLOT; s++)
-        active |= sl[s].w.active;
-    if (active || d->mstart[i + 1] > d->mstart[i])
+    /* mact, one byte a medium, not the slots' own flags: those lie on
+     * four cache lines of its 320 bytes of slots, which every medium's test at
+     * every step fetched anew (most D1 misses of a mesh run's stepping) */
+    if (d->mact[i] || d->mstart[i + 1] > d->mstart[i])
         dem_mesh_walls_of(d, i, ta, eb, uel);
 }
 

@@ -246,7 +246,8 @@ ms_err dem_mesh_candidates(struct dem *d)
     }
     d->mstart[d->n] = (int)nm;
     d->mcut = cut;
-    if (out)
-        return MS_EUNSTABLE;
-    return dem_mesh_near_reset(d); /* the steps' near lists */
+    /* the steps' near lists, and the slots' flags (mact), also when the
+     * run has blown up */
+    const ms_err err = dem_mesh_near_reset(d);
+    return out ? MS_EUNSTABLE : err;
 }

@@ -132,7 +132,18 @@ ms_err dem_mesh_near_reset(struct dem *d)
         if (!d->mband)
             return MS_ENOMEM;
     }
+    if (!d->mact) {
+        d->mact = malloc((size_t)d->n * sizeof *d->mact);
+        if (!d->mact)
+            return MS_ENOMEM;
+    }
     for (int i = 0; i < d->n; i++) {
+        /* the slots were renumbered with the media (dem_list.c) */
+        const struct mslot *sl = &d->msl[MSLOT * i];
+        int active = 0;
+        for (int s = 0; s < MSLOT; s++)
+            active |= sl[s].w.active != 0;
+        d->mact[i] = (unsigned char)active;
         d->mnn[i] = -1;
         for (int k = 0; k < 3; k++) /* mlb's position: the rebuild's */
             d->mref[3 * i + k] = d->xj[3 * i + k];

@@ -624,8 +624,12 @@ void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
         wall_contact(d, i, &sl[s].w, MS_WALL_MESH, h[a].gap, h[a].n, 0.0, d->f,
                      d->tq, ta, eb, uel);
     }
-    for (int s = 0; s < MSLOT; s++)
+    int active = 0;
+    for (int s = 0; s < MSLOT; s++) {
         if (!taken[s] && sl[s].w.active)
             event_end(d, ta, eb, &sl[s].w.active, sl[s].w.xi, &sl[s].w.ut,
                       &sl[s].w.diss);
+        active |= sl[s].w.active != 0;
+    }
+    d->mact[i] = (unsigned char)active; /* dem_mesh_walls's test (dem_int.h) */
 }
