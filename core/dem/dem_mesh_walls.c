@@ -612,6 +612,8 @@ void dem_mesh_walls_of(struct dem *d, int i, struct dem_tally *ta,
         nc = band_select(d, i, &cand, &pl, nc, bc, bpl);
     /* the merged contacts, or per triangle every one */
     int nh = mesh_contacts(g, cand, nc, pl, &d->xj[3 * i], d->r, h);
+    if (nh == 0 && !d->mact[i])
+        return; /* no contact, none to end: the slots are not read */
     int taken[MSLOT] = {0};
     for (int a = 0; a < nh; a++) {
         int s = pick_slot(sl, taken, &h[a], g->per_triangle);
