@@ -138,11 +138,11 @@ ms_err dem_mesh_near_reset(struct dem *d)
             return MS_ENOMEM;
     }
     for (int i = 0; i < d->n; i++) {
-        /* the slots were renumbered with the media (dem_list.c) */
-        const struct mslot *sl = &d->msl[MSLOT * i];
+        /* the slots were renumbered with the media (dem_list.c); none
+         * in a dem that only takes lists (tests/core/test_mesh_near.c) */
         int active = 0;
-        for (int s = 0; s < MSLOT; s++)
-            active |= sl[s].w.active != 0;
+        for (int s = 0; d->msl && s < MSLOT; s++)
+            active |= d->msl[MSLOT * i + s].w.active != 0;
         d->mact[i] = (unsigned char)active;
         d->mnn[i] = -1;
         for (int k = 0; k < 3; k++) /* mlb's position: the rebuild's */
