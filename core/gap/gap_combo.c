@@ -117,13 +117,16 @@ static double unit_slope(const struct gap_cbounds *b, int j, double p)
     return b->hi[j] - b->lo[j];
 }
 
-static double chi2_at(const struct gap_ctx *c, const struct gap_combo *k,
+static double chi2_at(const struct gap_ctx *c0, const struct gap_combo *k,
                       const struct gap_cbounds *b, const double *u,
                       const unsigned char *mask)
 {
     double p[GAP_COMBO_PARAMS], chi2 = 0.0;
     struct gap_state s;
     struct gap_mres r;
+    struct gap_ctx cx = *c0, *c = &cx;
+
+    cx.wmask = mask; /* the size rows whitened together (gap_white.c) */
 
     for (int j = 0; j < b->n; j++)
         p[j] = from_unit(b, j, u[j]);
@@ -143,11 +146,14 @@ static double chi2_at(const struct gap_ctx *c, const struct gap_combo *k,
  * central differences clipped to it, (J^T J)^-1 scaled by the reduced
  * chi^2 when above 1, mapped by dp/du.
  */
-static void combo_cov(const struct gap_ctx *c, const struct gap_combo *k,
+static void combo_cov(const struct gap_ctx *c0, const struct gap_combo *k,
                       const struct gap_cbounds *b, const unsigned char *mask,
                       struct gap_cfit *out)
 {
+    struct gap_ctx cx = *c0, *c = &cx;
     int n = b->n;
+
+    cx.wmask = mask; /* the size rows whitened together (gap_white.c) */
     double a[GAP_COMBO_PARAMS * GAP_COMBO_PARAMS] = {0.0};
     double inv[GAP_COMBO_PARAMS * GAP_COMBO_PARAMS];
     double z[ROWS_MAX], g[ROWS_MAX * GAP_COMBO_PARAMS];

@@ -550,7 +550,9 @@ static ms_err holdout_raw(struct gap_work *d, char *msg, size_t msglen)
         for (size_t i = 0; i < d->n; i++)
             if (d->folds[f].test[i]) {
                 struct gap_mres r;
-                size_t nz = gap_meas_resid(&d->c, i, &d->neutral, z, &r);
+                struct gap_ctx cx = d->c;
+                cx.wmask = d->folds[f].test; /* its own rows (gap_white.c) */
+                size_t nz = gap_meas_resid(&cx, i, &d->neutral, z, &r);
                 for (size_t j = 0; j < nz; j++)
                     d->raw_hchi2 += z[j] * z[j];
                 floor2 += r.floor2;
@@ -632,11 +634,13 @@ static int candidate_fit(struct gap_work *d, enum gap_effect e,
         else
             gap_fit_effect(&d->c, e, &b, d->folds[f].train, &ff);
         gap_effect_state(e, ff.p, &s);
+        struct gap_ctx cx = d->c;
+        cx.wmask = d->folds[f].test; /* its own rows (gap_white.c) */
         for (size_t i = 0; i < d->n; i++) {
             if (!d->folds[f].test[i])
                 continue;
             struct gap_mres r;
-            size_t nz = gap_meas_resid(&d->c, i, &s, z, &r);
+            size_t nz = gap_meas_resid(&cx, i, &s, z, &r);
             for (size_t j = 0; j < nz; j++)
                 hchi2 += z[j] * z[j];
             h2 += r.error_log * r.error_log;

@@ -235,6 +235,7 @@ struct gap_cond {
      * replicates) as core/grind takes them; has_mill 0 when not loaded. */
     int has_mill;
     struct grind_mill mill;
+    double mill_t_s; /* the summed measured windows of those replicates */
     /* The kinetics at the condition's grinding times for the last few
      * (active_factor, x_lim_um) asked (gap_size.c); NULL: none. Owned by
      * the diagnosis (gap_size_cache_free), shared by copies of the
@@ -298,10 +299,30 @@ int gap_size_model(const struct gap_set *set, const struct gap_cond *cd,
 struct gap_work;
 void gap_size_curves(struct gap_work *d);
 
-/* Standardised residuals of size measurement i (see gap_meas_resid). */
-size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
-                      const struct gap_measurement *m,
-                      const struct gap_state *s, double *z, struct gap_mres *r);
+/* The DEM's error modes of a condition's size rows: [0] the level (all
+ * rates 1 + delta), [1..R] the spread of its R baseline replicates'
+ * kinetics (gap_shape.c; none with R = 1). */
+#define GAP_MODES (1 + GAP_REPLICATES_MAX)
+
+/*
+ * The rows of size measurement *m under state s at *cd before whitening:
+ * residual e[k] (measured - model), the measurement's variance d[k] and
+ * the DEM's modes u[k GAP_MODES + j] (the model's change under mode j, 0
+ * without it; gap_white.c whitens them per condition); *r its level
+ * fields. Returns the number of rows (at most GAP_PSD_MAX).
+ */
+struct gap_mres;
+size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
+                     const struct gap_measurement *m, const struct gap_state *s,
+                     double *e, double *d, double *u, struct gap_mres *r);
+
+/*
+ * The shape modes of R >= 2 replicate predictions v[r n + j] of n rows
+ * (gap_shape.c top): u[j GAP_REPLICATES_MAX + r] = (v_rj - mean_j) /
+ * sqrt(R (R - 1)), so that sum_r u_r u_r^T is the sample covariance of
+ * the mean prediction, S / R. Rows with a non-finite value get 0.
+ */
+void gap_shape_modes(size_t n, int R, const double *v, double *u);
 
 /* *m made noise-free by state s at cd (keeping its sigmas). */
 void gap_size_pseudo(const struct gap_set *set, const struct gap_cond *cd,
@@ -337,6 +358,11 @@ struct gap_ctx {
     const size_t *mc; /* condition of each measurement */
     double *pred;     /* series scratch, GAP_SERIES_MAX */
     double *z;        /* residual scratch, 2 GAP_SERIES_MAX + 2 */
+    /* The size rows whitened together (gap_white.c): the measurements
+     * with wmask[j] set (NULL: all), and a measurement at or above wcut
+     * (0: none) only with those below it (an addition to the set alone). */
+    const unsigned char *wmask;
+    size_t wcut;
 };
 
 /* One measurement's gap under a state. floor2: the expected error_log^2
@@ -356,6 +382,34 @@ struct gap_mres {
  */
 size_t gap_meas_resid(const struct gap_ctx *c, size_t i,
                       const struct gap_state *s, double *z, struct gap_mres *r);
+
+/* ------------------------------ the DEM's mode whitened (gap_white.c) */
+
+/* The sequential whitening of rows of covariance D + U U^T (U n modes
+ * wide): the mean and covariance of the modes' coefficients given the
+ * rows so far. */
+struct gap_white {
+    int n;
+    double m[GAP_MODES], p[GAP_MODES][GAP_MODES];
+};
+
+/* Before the first row, n <= GAP_MODES modes: mean 0, covariance I. */
+void gap_white_init(struct gap_white *w, int n);
+
+/* Row of residual r, variance d and modes h[0..n): its whitened value
+ * (the innovation over its sd), the state updated. */
+double gap_white_step(struct gap_white *w, double r, double d, const double *h);
+
+/* The symmetric whitening of n rows into z (Sherman-Morrison, gap_white.c
+ * top); returns |z|^2 = r^T (D + u u^T)^-1 r. */
+double gap_white_sym(size_t n, const double *r, const double *d,
+                     const double *u, double *z);
+
+/* gap_meas_resid of size measurement i: its rows whitened given the
+ * earlier rows of its condition in c->wmask (gap_white.c top). */
+size_t gap_white_resid(const struct gap_ctx *c, size_t i,
+                       const struct gap_state *s, double *z,
+                       struct gap_mres *r);
 
 /* ------------------------------------------------- fits (gap_model.c) */
 

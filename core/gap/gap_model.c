@@ -453,7 +453,7 @@ size_t gap_meas_resid(const struct gap_ctx *c, size_t i,
     double v, share;
 
     if (gap_observable_is_size(m->observable))
-        return gap_size_resid(c->set, cd, m, s, z, r);
+        return gap_white_resid(c, i, s, z, r);
     cond_dem(cd, s, &d);
     gap_predict(m, &d, s, &v, c->pred, &share);
     double se_rel =
@@ -511,11 +511,14 @@ size_t gap_meas_resid(const struct gap_ctx *c, size_t i,
 }
 
 /* chi^2 of the measurements with mask[i] set. */
-static double chi2_of(const struct gap_ctx *c, const struct gap_state *s,
+static double chi2_of(const struct gap_ctx *c0, const struct gap_state *s,
                       const unsigned char *mask)
 {
     double chi2 = 0.0;
     struct gap_mres r;
+    struct gap_ctx cx = *c0, *c = &cx;
+
+    cx.wmask = mask; /* the size rows whitened together (gap_white.c) */
 
     for (size_t i = 0; i < c->set->n; i++) {
         if (!mask[i])
@@ -629,11 +632,14 @@ static double objective(const struct gap_ctx *c, enum gap_effect e,
  * (N - p) when the fit is worse than the noise (> 1). Leaves se NAN where
  * the curvature is not positive.
  */
-static void fit_stderr(const struct gap_ctx *c, enum gap_effect e,
+static void fit_stderr(const struct gap_ctx *c0, enum gap_effect e,
                        const struct gap_bounds *b, const unsigned char *mask,
                        struct gap_fit *out)
 {
+    struct gap_ctx cx = *c0, *c = &cx;
     size_t nz = 0;
+
+    cx.wmask = mask; /* the size rows whitened together (gap_white.c) */
     {
         struct gap_state s;
         struct gap_mres r;

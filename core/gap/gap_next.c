@@ -328,7 +328,9 @@ static ms_err dir_make(const struct gap_work *w, const struct gap_xprob *x,
                          .conds = x->conds,
                          .mc = x->mc,
                          .pred = w->c.pred,
-                         .z = w->c.z};
+                         .z = w->c.z,
+                         /* each candidate whitened with the set alone */
+                         .wcut = ns};
     gap_combo_bounds(w->set, w->conds, x->nc_plan, B, &cb);
     memset(mask, 1, ns);
     gap_combo_fit(&cx, B, &cb, mask, NULL, &fit);

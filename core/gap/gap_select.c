@@ -156,11 +156,13 @@ static int score(struct gap_work *w, const struct gap_combo *k,
             gap_combo_fit(&w->c, k, &out->b, w->folds[f].train, out->fit.p,
                           &ff);
         gap_combo_state(k, ff.p, &s);
+        struct gap_ctx cx = w->c;
+        cx.wmask = w->folds[f].test; /* its own rows (gap_white.c) */
         for (size_t i = 0; i < w->n; i++) {
             if (!w->folds[f].test[i])
                 continue;
             struct gap_mres r;
-            size_t nz = gap_meas_resid(&w->c, i, &s, w->c.z, &r);
+            size_t nz = gap_meas_resid(&cx, i, &s, w->c.z, &r);
             rows_add(out, w->c.z, nz);
             h2 += r.error_log * r.error_log;
             hn++;
@@ -323,7 +325,9 @@ static int score_raw(struct gap_work *w, struct scored *out)
         for (size_t i = 0; i < w->n; i++)
             if (w->folds[f].test[i]) {
                 struct gap_mres r;
-                size_t nz = gap_meas_resid(&w->c, i, &w->neutral, w->c.z, &r);
+                struct gap_ctx cx = w->c;
+                cx.wmask = w->folds[f].test; /* its own rows (gap_white.c) */
+                size_t nz = gap_meas_resid(&cx, i, &w->neutral, w->c.z, &r);
                 rows_add(out, w->c.z, nz);
             }
     out->rms = w->rep.rms_before;

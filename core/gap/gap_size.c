@@ -19,21 +19,19 @@
  * their passing and ln x50 interpolated linearly in it (state_bracket),
  * so the DEM effects act on the size data as on power.
  *
- * Residuals. psd: one row per measured size, z_k = (Q_k - Q_model(x_k)) /
- * sigma_k, passing being a fraction in [0, 1]. x50_um: one row, ln(x50 /
- * x50_model) / (sigma / x50). The measurement's level and error_log are
- * ln(x50 measured / x50 model) (psd: its measured x50 read log-linearly
- * between the points that bracket 0.5), with sigma_log the sigma of
- * passing there over the slope dQ/d ln x (first-order propagation, GUM,
- * JCGM 100:2008, §5.1.2).
+ * Rows. psd: one row per measured size, the residual Q_k - Q_model(x_k)
+ * with variance sigma_k^2, passing being a fraction in [0, 1]. x50_um: one
+ * row, ln(x50 / x50_model) with variance (sigma / x50)^2. Each row also
+ * carries the DEM's own error on it (size_dem): the modes of the
+ * condition's rows, its level and the spread of its baseline replicates'
+ * kinetics (gap_shape.c), whitened across all of them by gap_white.c. The
+ * measurement's level and error_log are ln(x50 measured / x50 model)
+ * (psd: its measured x50 read log-linearly between the points that
+ * bracket 0.5), with sigma_log the sigma of passing there over the slope
+ * dQ/d ln x (first-order propagation, GUM, JCGM 100:2008, §5.1.2).
  *
- * Material. Given when the powder's breakage passes grind_powder_check;
- * otherwise the Vogel-Peukert f_mat and x W_m,min are fitted once, by
- * grind_fit_run (least squares in log parameters, docs/grinding.md#the-fit)
- * on the training size data against the raw DEM, shared by the whole set
- * and then held fixed for every candidate: the report says which. A
- * capture or sizing factor that trades off against them is then partly
- * absorbed, which the identifiability judgement shows (docs/gap.md).
+ * The material (given, or fitted once to the training size data) is
+ * gap_size_mat.c's.
  *
  * Invariants: the kinetics are core/grind's own (no equation here
  * restates them); a failing kinetics gives a fixed large residual, never
@@ -45,9 +43,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-
-#include "millsim/grind/grind_fit.h"
-#include "stats.h"
 
 /* The cache of a condition: the kinetics at all its grinding times for
  * the last SIZE_CACHE_N (active_factor, x_lim_um, cushion, material)
@@ -84,6 +79,11 @@ struct gap_size_cache {
     int ntdem, dem_done, dem_ok;
     double tdem[GRIND_MAX_TIMES];
     struct grind_report dem_rep;
+    /* the shape modes (gap_shape.c): each baseline replicate's own
+     * spectrum and its kinetics at tdem (all or none run) */
+    int nrep, rep_ok;
+    struct grind_mill rep_mill[GAP_REPLICATES_MAX];
+    struct grind_report rep_rep[GAP_REPLICATES_MAX];
     struct size_axis ax[2];
 };
 
@@ -295,6 +295,14 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
             err = MS_EINVAL;
             goto out;
         }
+        if (need[run->condition] == 1 && c->size_cache == NULL &&
+            (c->size_cache = calloc(1, sizeof *c->size_cache)) == NULL) {
+            err = MS_ENOMEM;
+            goto out;
+        }
+        if (need[run->condition] == 1 &&
+            c->size_cache->nrep < GAP_REPLICATES_MAX)
+            c->size_cache->rep_mill[c->size_cache->nrep++] = m;
         if (c->has_mill == 0) {
             c->mill = m;
         } else {
@@ -304,6 +312,7 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
             c->mill.power_normal_w += m.power_normal_w;
             c->mill.power_total_w += m.power_total_w;
         }
+        c->mill_t_s += res[r].measured_s;
         c->has_mill++;
     }
     for (size_t i = 0; i < nc; i++) {
@@ -338,7 +347,8 @@ ms_err gap_size_conds(const struct gap_set *set, const struct gap_plan *plan,
             k++;
         if (k == sc->ntimes && k < GRIND_MAX_TIMES)
             sc->t[sc->ntimes++] = m->t_grind_s;
-        for (int j = 0; j < 2 && dem_rel(c) > 0.0; j++) {
+        /* t for the shape modes, t (1 + delta) for the level */
+        for (int j = 0; j < 1 + (dem_rel(c) > 0.0); j++) {
             k = 0;
             while (k < sc->ntdem && sc->tdem[k] != tt[j])
                 k++;
@@ -494,46 +504,113 @@ static int dem_index(const struct gap_size_cache *c, double t)
     return -1;
 }
 
+/* The kinetics under the neutral state of cd's mill at the level mode's
+ * times, and of each baseline replicate's own mill (gap_shape.c), into c
+ * once. */
+static void dem_once(const struct gap_set *set, const struct gap_cond *cd,
+                     struct gap_size_cache *c)
+{
+    struct grind_adjust adj;
+    struct gap_state s;
+    char msg[256];
+
+    c->dem_done = 1;
+    gap_state_neutral(&s);
+    adjust_of(&s, limit_factor, &adj);
+    c->dem_ok =
+        grind_run_adjusted(&set->powder, &cd->mill, &adj, c->tdem, c->ntdem,
+                           NAN, &c->dem_rep, msg, sizeof msg) == 0;
+    c->rep_ok = c->dem_ok && c->nrep >= 2;
+    for (int r = 0; c->rep_ok && r < c->nrep; r++)
+        c->rep_ok = grind_run_adjusted(&set->powder, &c->rep_mill[r], &adj,
+                                       c->tdem, c->ntdem, NAN, &c->rep_rep[r],
+                                       msg, sizeof msg) == 0;
+}
+
+/* The shape modes 1..R of *m at time index i0 (gap_shape.c) into
+ * sq[k GAP_MODES + 1 + r] and sx[1 + r]: each replicate's passing at
+ * m's sizes and ln x50, their deviations from the replicates' mean. */
+static void rep_modes(const struct gap_size_cache *c, int i0,
+                      const struct gap_measurement *m, double *sq, double *sx)
+{
+    size_t n = (sq ? m->n_sizes : 0) + 1;
+    double v[GAP_REPLICATES_MAX * (GAP_PSD_MAX + 1)];
+    double u[(GAP_PSD_MAX + 1) * GAP_REPLICATES_MAX];
+
+    for (int r = 0; r < c->nrep; r++) {
+        const struct grind_report *rr = &c->rep_rep[r];
+        double x = rr->psd[i0].x50_um;
+        for (size_t k = 0; k + 1 < n; k++)
+            v[(size_t)r * n + k] =
+                grind_passing_at(rr, &rr->psd[i0], m->sizes_um[k]);
+        v[(size_t)r * n + n - 1] = x > 0.0 ? log(x) : NAN;
+    }
+    gap_shape_modes(n, c->nrep, v, u);
+    for (int r = 0; r < c->nrep; r++) {
+        for (size_t k = 0; k + 1 < n; k++)
+            sq[k * GAP_MODES + 1 + r] = u[k * GAP_REPLICATES_MAX + r];
+        sx[1 + r] = u[(n - 1) * GAP_REPLICATES_MAX + r];
+    }
+}
+
+/* Mode j of kinetics r against the neutral r0 (time indices i1, i0): the
+ * change in passing at m's sizes into sq[k GAP_MODES + j] and in ln x50
+ * into sx[j]. */
+static void dem_mode(const struct grind_report *r0, int i0,
+                     const struct grind_report *r, int i1,
+                     const struct gap_measurement *m, int j, double *sq,
+                     double *sx)
+{
+    for (size_t k = 0; sq && k < m->n_sizes; k++) {
+        double a = grind_passing_at(r0, &r0->psd[i0], m->sizes_um[k]);
+        double b = grind_passing_at(r, &r->psd[i1], m->sizes_um[k]);
+        sq[k * GAP_MODES + j] = isfinite(a) && isfinite(b) ? b - a : 0.0;
+    }
+    double x0 = r0->psd[i0].x50_um, x1 = r->psd[i1].x50_um;
+    sx[j] = x0 > 0.0 && x1 > 0.0 ? log(x1 / x0) : 0.0;
+}
+
 /*
- * The DEM's own error on the model of *m: the change of the neutral
- * kinetics for rates 1 + delta x the simulated ones (dem_time), delta the
- * condition's calibrated relative error of its collision rates — per
- * size into sq (psd) and in ln x50 into *sx. Evaluated once, under the
- * neutral state, so that every candidate is weighed with the same sigma.
- * 0, or -1 (nothing written) when there is no such error.
+ * The DEM's own error on the model of *m, per mode j (gap_int.h
+ * GAP_MODES) per size into sq[k GAP_MODES + j] (psd) and in ln x50 into
+ * sx[j], signed: the change of the neutral kinetics for mode 0, rates 1 +
+ * delta x the simulated ones (dem_time), delta the condition's calibrated
+ * relative error of its collision rates, and for mode 1 + r, baseline
+ * replicate r's deviation from the replicates' mean (gap_shape.c); 0
+ * where a mode is absent. The modes of the condition's size rows that
+ * gap_white.c whitens. Evaluated once, under the neutral state, so that every
+ * candidate is weighed with the same covariance. 0, or -1 (nothing
+ * written) when there is no such error.
  */
 static int size_dem(const struct gap_set *set, const struct gap_cond *cd,
                     const struct gap_measurement *m, double *sq, double *sx)
 {
     struct gap_size_cache *c = cd->size_cache;
-    struct grind_adjust adj;
-    struct gap_state s;
-    char msg[256];
-    int i0, i1;
+    int i0, i1, any = 0;
 
-    if (c == NULL || !cd->has_mill || !set->has_powder || !(dem_rel(cd) > 0.0))
+    if (c == NULL || !cd->has_mill || !set->has_powder)
         return -1;
-    if (!c->dem_done) {
-        gap_state_neutral(&s);
-        adjust_of(&s, limit_factor, &adj);
-        c->dem_done = 1;
-        c->dem_ok =
-            grind_run_adjusted(&set->powder, &cd->mill, &adj, c->tdem, c->ntdem,
-                               NAN, &c->dem_rep, msg, sizeof msg) == 0;
-    }
+    if (!c->dem_done)
+        dem_once(set, cd, c);
     i0 = dem_index(c, m->t_grind_s);
-    i1 = dem_index(c, dem_time(m->t_grind_s, dem_rel(cd)));
-    if (!c->dem_ok || i0 < 0 || i1 < 0)
+    i1 = dem_rel(cd) > 0.0 ? dem_index(c, dem_time(m->t_grind_s, dem_rel(cd)))
+                           : -1;
+    if (!c->dem_ok || i0 < 0)
         return -1;
+    for (size_t k = 0; sq && k < m->n_sizes * GAP_MODES; k++)
+        sq[k] = 0.0;
+    for (int j = 0; j < GAP_MODES; j++)
+        sx[j] = 0.0;
     const struct grind_report *r = &c->dem_rep;
-    for (size_t j = 0; sq && j < m->n_sizes; j++) {
-        double a = grind_passing_at(r, &r->psd[i0], m->sizes_um[j]);
-        double b = grind_passing_at(r, &r->psd[i1], m->sizes_um[j]);
-        sq[j] = isfinite(a) && isfinite(b) ? fabs(b - a) : 0.0;
+    if (i1 >= 0) {
+        dem_mode(r, i0, r, i1, m, 0, sq, sx);
+        any = 1;
     }
-    double x0 = r->psd[i0].x50_um, x1 = r->psd[i1].x50_um;
-    *sx = x0 > 0.0 && x1 > 0.0 ? fabs(log(x1 / x0)) : 0.0;
-    return 0;
+    if (c->rep_ok) {
+        rep_modes(c, i0, m, sq, sx);
+        any = 1;
+    }
+    return any ? 0 : -1;
 }
 
 /* size_at without a cache. */
@@ -588,18 +665,24 @@ static double psd_x50(const struct gap_measurement *m, double *slope,
     return NAN;
 }
 
-size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
-                      const struct gap_measurement *m,
-                      const struct gap_state *s, double *z, struct gap_mres *r)
+size_t gap_size_rows(const struct gap_set *set, const struct gap_cond *cd,
+                     const struct gap_measurement *m, const struct gap_state *s,
+                     double *e, double *d, double *u, struct gap_mres *r)
 {
-    double q[GAP_PSD_MAX], sq[GAP_PSD_MAX], x50s = NAN, sx = 0.0, xm, sl;
+    double q[GAP_PSD_MAX], sq[GAP_PSD_MAX * GAP_MODES], sx[GAP_MODES];
+    double x50s = NAN, xm, sl;
     double *qp = m->observable == GAP_OBS_PSD ? q : NULL;
     int ok = gap_size_model(set, cd, m, s, qp, &x50s) == 0 && isfinite(x50s) &&
              x50s > 0.0;
-    /* The DEM's own error (size_dem), added in quadrature to the
-     * measurement's sigma (first-order propagation, GUM, JCGM 100:2008,
-     * §5.1.2). */
-    int dem = ok && size_dem(set, cd, m, qp ? sq : NULL, &sx) == 0;
+    /* The DEM's own error (size_dem): the modes u of the rows, and in
+     * quadrature in the sigma of the level (first-order propagation of
+     * independent modes, GUM, JCGM 100:2008, §5.1.2). */
+    int dem = ok && size_dem(set, cd, m, qp ? sq : NULL, sx) == 0;
+    /* Without the replicates' shape modes (R = 1) the level mode stays in
+     * quadrature per row, main's rule before the whitening: whitened
+     * alone it exposes the seed's shape error, which the per-row sigma
+     * partly covers (docs/gap.md#size-effects-through-both-doors). */
+    int quad = dem && !cd->size_cache->rep_ok;
 
     if (m->observable == GAP_OBS_X50) {
         xm = m->value;
@@ -609,8 +692,9 @@ size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
         xm = psd_x50(m, &slope, &sqx);
         sl = isfinite(xm) && slope > 0.0 ? sqx / slope : 1.0;
     }
-    if (dem)
-        sl = hypot(sl, sx);
+    double sl0 = sl;
+    for (int j = 0; dem && j < GAP_MODES; j++)
+        sl = hypot(sl, sx[j]);
     double lr = ok && isfinite(xm) ? log(xm / x50s) : ok ? 0.0 : SIZE_FAIL_LOG;
     r->level = lr;
     r->sigma_log = sl;
@@ -619,14 +703,23 @@ size_t gap_size_resid(const struct gap_set *set, const struct gap_cond *cd,
     r->measured = xm;
     r->floor2 = sl * sl;
     if (m->observable == GAP_OBS_X50) {
-        z[0] = lr / sl;
+        e[0] = lr;
+        d[0] = quad ? sl * sl : sl0 * sl0;
+        for (int j = 0; j < GAP_MODES; j++)
+            u[j] = dem && !quad ? sx[j] : 0.0;
         r->nz = 1;
         return 1;
     }
-    for (size_t j = 0; j < m->n_sizes; j++)
-        z[j] = ok ? (m->passing[j] - q[j]) /
-                        hypot(m->sigma_passing[j], dem ? sq[j] : 0.0)
-                  : SIZE_FAIL_LOG / 0.01;
+    for (size_t j = 0; j < m->n_sizes; j++) {
+        /* a failed kinetics: a fixed large row, outside the mode */
+        e[j] = ok ? m->passing[j] - q[j] : SIZE_FAIL_LOG;
+        d[j] = ok ? m->sigma_passing[j] * m->sigma_passing[j] : 1e-4;
+        if (ok && quad)
+            d[j] += sq[j * GAP_MODES] * sq[j * GAP_MODES];
+        for (int k = 0; k < GAP_MODES; k++)
+            u[j * GAP_MODES + k] =
+                ok && dem && !quad ? sq[j * GAP_MODES + k] : 0.0;
+    }
     r->nz = m->n_sizes;
     return m->n_sizes;
 }
@@ -645,200 +738,4 @@ void gap_size_pseudo(const struct gap_set *set, const struct gap_cond *cd,
     } else if (m->observable == GAP_OBS_PSD) {
         memcpy(m->passing, q, m->n_sizes * sizeof *q);
     }
-}
-
-/* One size measurement as a measurement of grind_fit (x50_um: a single
- * point, passing 0.5 at x50 with sigma 0.5 sigma/x50, the slope of a
- * distribution of unit width in ln x). */
-static void fit_meas(const struct gap_set *set, const struct gap_measurement *m,
-                     int cond, struct grind_fit_meas *f)
-{
-    memset(f, 0, sizeof *f);
-    f->condition = cond;
-    f->powder = set->powder;
-    f->t_s = m->t_grind_s;
-    if (m->observable == GAP_OBS_X50) {
-        f->n = 1;
-        f->sizes_um[0] = m->value;
-        f->passing[0] = 0.5;
-        f->sigma[0] = 0.5 * m->sigma / m->value;
-        return;
-    }
-    f->n = (int)m->n_sizes;
-    for (size_t j = 0; j < m->n_sizes; j++) {
-        f->sizes_um[j] = m->sizes_um[j];
-        f->passing[j] = m->passing[j];
-        f->sigma[j] = m->sigma_passing[j];
-    }
-}
-
-/* How well the fitted material (now in set->powder) fits the training
- * size data on the raw DEM: chi^2 of their residuals, whose sigmas carry
- * the DEM's own error as the diagnosis' do (gap_size_resid), and its
- * degrees of freedom (rows - 2 material parameters). */
-static void material_quality(const struct gap_set *set,
-                             const struct gap_cond *conds, const size_t *mc,
-                             const unsigned char *mask, struct gap_report *rep)
-{
-    struct gap_state s;
-    struct gap_mres r;
-    double z[GAP_PSD_MAX], chi2 = 0.0;
-    int rows = 0;
-
-    gap_state_neutral(&s);
-    for (size_t i = 0; i < set->n; i++) {
-        const struct gap_measurement *m = &set->m[i];
-        if (!gap_observable_is_size(m->observable) || !mask[i])
-            continue;
-        size_t nz = gap_size_resid(set, &conds[mc[i]], m, &s, z, &r);
-        for (size_t k = 0; k < nz; k++)
-            chi2 += z[k] * z[k];
-        rows += (int)nz;
-    }
-    rep->material_chi2 = chi2;
-    rep->material_dof = rows - 2;
-    rep->material_p = stats_chi2_sf(chi2, rows - 2);
-}
-
-ms_err gap_size_material(struct gap_set *set, const struct gap_cond *conds,
-                         const size_t *mc, const unsigned char *mask,
-                         struct gap_report *rep, char *msg, size_t msglen)
-{
-    struct grind_powder p;
-    struct grind_mill *mills = NULL;
-    struct grind_fit_meas *meas = NULL;
-    struct grind_fit_result fr;
-    size_t map[GRIND_FIT_MAX_CONDITIONS];
-    int nmills = 0, nmeas = 0;
-    char sub[256];
-    ms_err err = MS_OK;
-
-    rep->material = 0;
-    rep->f_mat_kg_per_j_m = rep->x_wmin_j_m_per_kg = NAN;
-    rep->f_mat_stderr = rep->x_wmin_stderr = NAN;
-    rep->material_correlation = NAN;
-    rep->material_chi2 = rep->material_p = NAN;
-    rep->material_dof = rep->material_poor = 0;
-    if (!gap_set_has_size(set))
-        return MS_OK;
-    if (!set->has_powder) {
-        snprintf(msg, msglen,
-                 "powder: a set with size measurements needs the powder "
-                 "they grind");
-        return MS_EINVAL;
-    }
-    p = set->powder;
-    if (grind_powder_check(&p, 1, sub, sizeof sub) == 0) {
-        rep->material = 1;
-        rep->f_mat_kg_per_j_m = p.breakage.f_mat_kg_per_j_m;
-        rep->x_wmin_j_m_per_kg = p.breakage.x_wmin_j_m_per_kg;
-        return MS_OK;
-    }
-    mills = calloc(GRIND_FIT_MAX_CONDITIONS, sizeof *mills);
-    meas = calloc(GRIND_FIT_MAX_MEAS, sizeof *meas);
-    if (mills == NULL || meas == NULL) {
-        err = MS_ENOMEM;
-        goto out;
-    }
-    for (size_t i = 0; i < set->n; i++) {
-        const struct gap_measurement *m = &set->m[i];
-        int c = 0;
-        if (!gap_observable_is_size(m->observable) || !mask[i])
-            continue;
-        while (c < nmills && map[c] != mc[i])
-            c++;
-        if (c == nmills) {
-            if (nmills == GRIND_FIT_MAX_CONDITIONS) {
-                snprintf(msg, msglen,
-                         "powder.breakage: to fit the material, at most %d "
-                         "conditions with size data (give breakage instead)",
-                         GRIND_FIT_MAX_CONDITIONS);
-                err = MS_EINVAL;
-                goto out;
-            }
-            map[nmills] = mc[i];
-            mills[nmills++] = conds[mc[i]].mill;
-        }
-        if (nmeas == GRIND_FIT_MAX_MEAS) {
-            snprintf(msg, msglen,
-                     "powder.breakage: to fit the material, at most %d size "
-                     "measurements (give breakage instead)",
-                     GRIND_FIT_MAX_MEAS);
-            err = MS_EINVAL;
-            goto out;
-        }
-        fit_meas(set, m, c, &meas[nmeas++]);
-    }
-    struct grind_fit_problem pr = {
-        .nconditions = nmills, .mills = mills, .nmeas = nmeas, .meas = meas};
-    if (grind_fit_run(&pr, &fr, sub, sizeof sub) != 0) {
-        snprintf(msg, msglen, "powder.breakage: not given and not fitted: %s",
-                 sub);
-        err = MS_EINVAL;
-        goto out;
-    }
-    set->powder.breakage.model = GRIND_VOGEL_PEUKERT;
-    set->powder.breakage.f_mat_kg_per_j_m = fr.f_mat_kg_per_j_m;
-    set->powder.breakage.x_wmin_j_m_per_kg = fr.x_wmin_j_m_per_kg;
-    rep->material = 2;
-    rep->f_mat_kg_per_j_m = fr.f_mat_kg_per_j_m;
-    rep->x_wmin_j_m_per_kg = fr.x_wmin_j_m_per_kg;
-    rep->f_mat_stderr = fr.f_mat_stderr;
-    rep->x_wmin_stderr = fr.x_wmin_stderr;
-    rep->material_correlation = fr.correlation;
-    material_quality(set, conds, mc, mask, rep);
-    rep->material_poor = fr.dof > 0 && rep->material_p < GAP_MATERIAL_P_POOR;
-out:
-    free(mills);
-    free(meas);
-    return err;
-}
-
-double gap_size_material_absorbs(const struct gap_ctx *c,
-                                 const struct gap_state *s)
-{
-    const struct gap_set *set = c->set;
-    struct grind_mill *mills = calloc(GRIND_FIT_MAX_CONDITIONS, sizeof *mills);
-    struct grind_fit_meas *meas = calloc(GRIND_FIT_MAX_MEAS, sizeof *meas);
-    struct gap_measurement *pm = malloc(sizeof *pm);
-    struct grind_fit_result fr;
-    size_t map[GRIND_FIT_MAX_CONDITIONS];
-    int nmills = 0, nmeas = 0;
-    char sub[256];
-    double out = NAN;
-
-    if (mills == NULL || meas == NULL || pm == NULL)
-        goto done;
-    for (size_t i = 0; i < set->n; i++) {
-        const struct gap_measurement *m = &set->m[i];
-        int k = 0;
-        if (!gap_observable_is_size(m->observable) || m->holdout == 1)
-            continue;
-        while (k < nmills && map[k] != c->mc[i])
-            k++;
-        if (k == nmills) {
-            if (nmills == GRIND_FIT_MAX_CONDITIONS)
-                goto done;
-            map[nmills] = c->mc[i];
-            mills[nmills++] = c->conds[c->mc[i]].mill;
-        }
-        if (nmeas == GRIND_FIT_MAX_MEAS)
-            goto done;
-        *pm = *m;
-        gap_size_pseudo(set, &c->conds[c->mc[i]], s, pm);
-        fit_meas(set, pm, k, &meas[nmeas++]);
-    }
-    if (nmeas == 0) {
-        out = INFINITY;
-        goto done;
-    }
-    struct grind_fit_problem pr = {
-        .nconditions = nmills, .mills = mills, .nmeas = nmeas, .meas = meas};
-    if (grind_fit_run(&pr, &fr, sub, sizeof sub) == 0)
-        out = fr.chi2;
-done:
-    free(mills);
-    free(meas);
-    free(pm);
-    return out;
 }

@@ -239,3 +239,11 @@ target_include_directories(test_stats PRIVATE ${MS_CORE_PRIVATE_INCLUDES})
 target_link_libraries(test_stats PRIVATE millsim_core ms_check)
 add_test(NAME gap_stats COMMAND test_stats)
 set_tests_properties(gap_stats PROPERTIES LABELS "gap;core" TIMEOUT 60)
+
+# core/gap/gap_white.c (the DEM's mode per condition whitened, issue 22)
+# against a direct solve of D + u u^T; milliseconds.
+add_executable(test_gap_white test_gap_white.c)
+target_include_directories(test_gap_white PRIVATE ${MS_CORE_PRIVATE_INCLUDES})
+target_link_libraries(test_gap_white PRIVATE millsim_core ms_check)
+add_test(NAME gap_stats_white COMMAND test_gap_white)
+set_tests_properties(gap_stats_white PROPERTIES LABELS "gap;core" TIMEOUT 60)
