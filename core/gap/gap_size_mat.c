@@ -1,7 +1,7 @@
 /*
- * gap_size_mat.c — the material of a set's size data (docs/gap.md#size-
- * distributions): given by the powder, or the Vogel-Peukert f_mat and
- * x W_m,min fitted once by core/grind's least squares (grind_fit_run,
+ * gap_size_mat.c — the material of a set's size data
+ * (docs/gap.md#size-distributions): given by the powder, or the Vogel-Peukert
+ * f_mat and x W_m,min fitted once by core/grind's least squares (grind_fit_run,
  * docs/grinding.md#the-fit) to the training size data on the raw DEM,
  * shared by the whole set and then held fixed for every candidate; how
  * well it fits; and whether a refitted material absorbs a candidate.

@@ -52,7 +52,7 @@ LONG_TIMES = "300,1200,3600"
 FAST_TIMES = "2.4,12,48"
 # Baseline replicates of the diagnosis (both doors): their spread is the
 # DEM's shape error on the size rows (core/gap/gap_shape.c).
-BASE_REPS = int(os.environ.get("MS_DOORS_BASELINE_REPLICATES", "1"))
+BASE_REPS = int(os.environ.get("MS_DOORS_BASELINE_REPLICATES", "2"))
 
 
 def fast_powder():
@@ -158,11 +158,12 @@ def check_report(f, door, name, r, expect):
         return
     effects, where = expect
     f.check(r["gap"]["significant"], what + "gap significant")
-    # The first cause is the truth (single), every truth is named
-    # (compound). Further causes beside them are printed, not failed:
-    # on the real DEM they are named (docs/gap.md, "through both doors").
-    f.check(named[:1] == effects[:1] and set(effects) <= set(named),
-            what + "names %s: %s" % (effects, named))
+    # The first cause is the truth, and the causes are exactly the truth
+    # (single or compound): with two baseline replicates their spread is
+    # the DEM's shape error (docs/gap.md, "through both doors"), and no
+    # further effect is named beside the truth.
+    f.check(named[:1] == effects[:1] and sorted(effects) == sorted(named),
+            what + "names exactly %s: %s" % (effects, named))
     if where:
         f.check(r["where"]["location"] == where,
                 what + "placed %s: %s" % (where, r["where"]["location"]))
