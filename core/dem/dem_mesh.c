@@ -153,15 +153,19 @@ static int cand_within(const struct mtri *t, const double p[3], double dist,
     return e2 < dist * dist;
 }
 
-/* Has the medium at p, in a surface cell, left the chamber by more than
+/* Has the medium at p, in surface cell c, left the chamber by more than
  * half its radius (the escape check: mesh_grid_gap < -r/2)? nb:
  * the nearest triangle of its cell within cut of p (nb->d2 >= cut^2 if
  * none). Within r/2 of the wall it has not, whatever the side; else the
  * side is the nearest face's (the segment to a point inside a face
  * crosses no other triangle, so p is on the side its plane says), or,
  * nearest an edge or a vertex or farther than cut from every triangle
- * (then more than r/2 from the wall on either side), the ray's. */
-static int mesh_escaped(const struct mesh_grid *g, const double p[3],
+ * (then more than r/2 from the wall on either side), the ray's. Farther
+ * than cut, beyond half the cell's diagonal (g->far), the ray's answer is
+ * the cell's for all such points (mesh_grid_inside_far): one ray per
+ * cell, not per medium and rebuild (in the 197,136-triangle jar all the
+ * rays were for media beyond the cut). */
+static int mesh_escaped(const struct mesh_grid *g, int c, const double p[3],
                         const struct nearest *nb, double cut, double r)
 {
     if (nb->d2 < cut * cut) {
@@ -170,6 +174,8 @@ static int mesh_escaped(const struct mesh_grid *g, const double p[3],
             return 0;
         if (nb->face && nb->s != 0.0)
             return nb->s > 0.0;
+    } else if (cut > g->far) {
+        return !mesh_grid_inside_far(g, c, p);
     }
     return !mesh_grid_inside(g, p);
 }
@@ -219,7 +225,7 @@ ms_err dem_mesh_candidates(struct dem *d)
                 d->mlist[nm++] = g->clist[e];
             }
         }
-        out |= !out && mesh_escaped(g, p, &nb, cut, d->r);
+        out |= !out && mesh_escaped(g, c, p, &nb, cut, d->r);
         /* a folding plane patch is listed once, as -1 - its patch number,
          * where its first triangle was */
         int pid[MAXPATCH];

@@ -43,6 +43,7 @@ void mesh_grid_free(struct mesh_grid *g)
     free(g->cls);
     free(g->cchunk);
     free(g->cbox);
+    free(g->cside);
     free(g);
 }
 
@@ -442,6 +443,9 @@ struct mesh_grid *mesh_grid_new(const struct ms_chamber *c, double reach,
         rc = classify(g, ncell);
     if (rc == 0)
         chunk_boxes(g, ncell);
+    /* zero bits are a lock-free atomic_uchar's 0 (C11 7.17.2.1) */
+    g->cside = calloc(ncell, sizeof *g->cside); /* NULL: no memo */
+    g->far = 0.5 * sqrt(3.0) * g->h * (1.0 + 1e-6);
     if (rc != 0) {
         *err = rc == -2 ? MS_EINVAL : MS_ENOMEM;
         if (rc == -1)
@@ -486,6 +490,21 @@ static int cell_index(const struct mesh_grid *g, int k, double x)
  * that face whose shortest ray ran down through it, as in server_harden's
  * cube jar centred on its edge, lost the crossing and was classed outside.)
  */
+int mesh_grid_inside_far(const struct mesh_grid *g, int c, const double p[3])
+{
+    if (g->cside) {
+        const unsigned char side =
+            atomic_load_explicit(&g->cside[c], memory_order_relaxed);
+        if (side != 0)
+            return side == 2;
+    }
+    const int in = mesh_grid_inside(g, p);
+    if (g->cside)
+        atomic_store_explicit(&g->cside[c], (unsigned char)(in ? 2 : 1),
+                              memory_order_relaxed);
+    return in;
+}
+
 int mesh_grid_inside(const struct mesh_grid *g, const double p[3])
 {
     const double hair[3] = {0.4142135623730950, 0.7071067811865476,

@@ -22,6 +22,8 @@
 #ifndef MILLSIM_MESHGRID_H
 #define MILLSIM_MESHGRID_H
 
+#include <stdatomic.h>
+
 #include "millsim/dem/mesh.h"
 #include "millsim/dem/millsim.h"
 #include "vec.h"
@@ -125,6 +127,14 @@ struct mesh_grid {
      * runs than MESH_CHUNK_MAX or memory ran out (then no run is skipped). */
     int *cchunk;
     float *cbox;
+    /* The side of a surface cell's far points (mesh_grid_inside_far):
+     * points of one cell farther than far (half the cell's diagonal, with
+     * a margin) from every triangle all lie on one side of a closed
+     * surface, so cside[c] keeps the first answer: 0 not yet known, 1
+     * outside, 2 inside. Relaxed atomics: every writer writes the same
+     * value. NULL: none kept (out of memory). */
+    atomic_uchar *cside;
+    double far;
     int per_triangle; /* MS_MESH_PER_TRIANGLE */
     double bulge_max; /* largest t[].bulge (m; mesh_smooth_build) */
 };
@@ -334,5 +344,17 @@ double mesh_grid_gap(const struct mesh_grid *g, const double p[3]);
  * points within about 1e-7 cell sides of the surface.
  */
 int mesh_grid_inside(const struct mesh_grid *g, const double p[3]);
+
+/*
+ * mesh_grid_inside for a point p of cell c (mesh_grid_cell) that lies
+ * farther than g->far from every triangle, answered from the cell's first
+ * such point. Two points of one cell on either side of the closed surface
+ * have it between them, so one of them is within half their distance of
+ * it, at most half the cell's diagonal: points farther than that are on
+ * one side (the escape check's media beyond the candidates' cut,
+ * dem_mesh.c). The ray is exact for them (they are far from the surface),
+ * so the answer is mesh_grid_inside's for every such p.
+ */
+int mesh_grid_inside_far(const struct mesh_grid *g, int c, const double p[3]);
 
 #endif /* MILLSIM_MESHGRID_H */

@@ -472,7 +472,7 @@ static void test_escape_cube(void)
     const double lo[3] = {0, 0, -0.025}, hi[3] = {0.05, 0.05, 0.025};
     struct dem *d = one_medium(g, r);
     long n = 0, wrong_side = 0, wrong_escape = 0, wrong_gap = 0, escapes = 0;
-    long near_low = 0;
+    long near_low = 0, far_n = 0, wrong_far = 0;
     const double margin = 3.0 * g->reach;
     for (int it = 0; it < 20000; it++) {
         double p[3];
@@ -487,8 +487,15 @@ static void test_escape_cube(void)
             continue; /* on the wall or on the threshold: either answer */
         n++;
         near_low += w == 0 && fabs(sd) < g->reach;
-        if (mesh_grid_cell(g, p) >= 0)
+        const int c = mesh_grid_cell(g, p);
+        if (c >= 0)
             wrong_side += mesh_grid_inside(g, p) != (sd > 0.0);
+        /* a surface cell's far points: one side per cell, memoized in the
+         * order the points come */
+        if (c >= 0 && g->cls[c] == CELL_SURF && fabs(sd) > g->far) {
+            far_n++;
+            wrong_far += mesh_grid_inside_far(g, c, p) != (sd > 0.0);
+        }
         int esc = cand_escaped(d, p);
         escapes += esc;
         wrong_escape += esc != (sd < -0.5 * r);
@@ -500,6 +507,11 @@ static void test_escape_cube(void)
            n, near_low, escapes, wrong_side, wrong_escape, wrong_gap);
     CHECK(near_low > 2000);
     CHECK(escapes > n / 10 && escapes < n - n / 10);
+    printf("  %ld points of surface cells beyond half a cell's diagonal "
+           "from the wall, %ld on the wrong side by their cell's memo\n",
+           far_n, wrong_far);
+    CHECK(far_n > 1000);
+    CHECK(wrong_far == 0);
     CHECK(wrong_side == 0);
     CHECK(wrong_escape == 0);
     CHECK(wrong_gap == 0);
