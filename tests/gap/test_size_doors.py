@@ -12,15 +12,18 @@ same windows and replicates; the two reports must agree (the daemon's
 jobs are the command's cached runs, by spec hash), and each must:
 
 - sizing_offset, layer_cushioning, grinding_limit (x_lim 20 um, ground
-  300-3600 s so that the fines carry weight), capture_mismatch (factor
-  0.3, a material 25 x as easy to break ground 25 x as short, so that the
-  breakage saturates: below saturation the captured mass cancels out of
-  the rate, docs/gap.md#size-distributions): be named and placed, and
+  300-3600 s so that the fines carry weight): be named and placed, and
   shrink the held-out gap >= 0.70; where the noise floor puts 0.70 out of
   reach even for the true model (1 - floor/before < 0.70), remove >= 0.90
   of the explainable gap instead (docs/gap.md#noise-floor: the DEM
   windows here are 0.1 s, so the simulated side's own scatter is part of
   the floor);
+- capture_mismatch (factor 0.3, a material 25 x as easy to break, 2 g of
+  it instead of 5, ground 1, 5 and 20 s, so that the coarse classes'
+  breakage moves towards saturation: far from it the captured mass
+  cancels out of the rate, docs/gap.md#size-distributions): be named and
+  placed, and shrink the held-out gap >= 0.70 outright (its gap is about
+  4 x the floor there);
 - no hidden effect: name nothing;
 - capture_mismatch (the nominal 0.5) with the material fitted, the slow
   material far from saturation: say that the size data cannot tell it
@@ -47,22 +50,34 @@ POWDER = {"mass_g": 5, "density_kg_m3": 2700, "bulk_porosity": 0.5,
           "min_size_um": 0.5,
           "breakage": {"model": "vogel_peukert", "f_mat_kg_per_j_m": 0.02,
                        "x_wmin_j_m_per_kg": 0.002}}
-FAST_K = 25.0  # the fast material: f_mat x 25, times / 25
+# The capture set's powder: a material 25 x as easy to break (f_mat x 25),
+# and 2 g of it instead of 5 g. The captured mass per event is
+# m_A = 8 pi rho_bulk L^2 R* with the layer L proportional to the powder
+# mass, so the stressing intensity SE / m_A rises 6.25 x: the coarsest
+# class's breakage probability per capture rises from 0.6-3 % to 3-11 %
+# on the Emax (0.1-2 % to 0.5-7 % on the planetary mill), where c no
+# longer cancels out of the rate. At 1 g (8-22 %) the planetary set also
+# named powder_damping beside it (docs/gap.md, "through both doors").
+FAST_K = 25.0
+CAPTURE_MASS_G = 2.0
 LONG_TIMES = "300,1200,3600"
-FAST_TIMES = "2.4,12,48"
+CAPTURE_TIMES = "1,5,20"  # mid-grind on both mills
 # Baseline replicates of the diagnosis (both doors): their spread is the
 # DEM's shape error on the size rows (core/gap/gap_shape.c).
 BASE_REPS = int(os.environ.get("MS_DOORS_BASELINE_REPLICATES", "2"))
 
 
-def fast_powder():
+def capture_powder():
     p = json.loads(json.dumps(POWDER))
     p["breakage"]["f_mat_kg_per_j_m"] *= FAST_K
+    p["mass_g"] = CAPTURE_MASS_G
     return p
 
 
 # name: (effects, params, powder, times, material, observables, floors,
 #        expected cause(s) and location, or None)
+# Sets whose shrink must reach 0.70 outright (no noise-floor rule).
+OUTRIGHT = ("capture_mismatch",)
 CASES = [
     ("sizing_offset", "sizing_offset", None, "slow", None, "given", "psd",
      False, (["sizing_offset"], "measurement")),
@@ -70,8 +85,8 @@ CASES = [
      "psd", False, (["layer_cushioning"], "inside_chamber")),
     ("grinding_limit", "grinding_limit", "x_lim_um=20", "slow", LONG_TIMES,
      "given", "psd", False, (["grinding_limit"], "material")),
-    ("capture_mismatch", "capture_mismatch", "factor=0.3", "fast",
-     FAST_TIMES, "given", "psd", False,
+    ("capture_mismatch", "capture_mismatch", "factor=0.3", "capture",
+     CAPTURE_TIMES, "given", "psd", False,
      (["capture_mismatch"], "inside_chamber")),
     ("none", "scale_factor", "factor=1", "slow", None, "given", "psd",
      False, None),
@@ -110,11 +125,14 @@ def service_options(floors):
                            "restitution": 1}}
 
 
-def shrink_ok(r):
-    """The shrink rule of docs/gap.md (single and compound causes)."""
+def shrink_ok(r, outright=False):
+    """The shrink rule of docs/gap.md (single and compound causes); with
+    outright, shrink >= 0.70 and no noise-floor rule."""
     h = r["holdout"]
     if h["shrink"] >= 0.70:
         return True, "shrink %.3f >= 0.70" % h["shrink"]
+    if outright:
+        return False, "shrink %.3f < 0.70 (outright rule)" % h["shrink"]
     reach = 1.0 - h["noise_floor"] / h["rms_log_before"]
     expl = h.get("shrink_explainable")
     ok = reach < 0.70 and expl is not None and expl >= 0.90
@@ -167,7 +185,7 @@ def check_report(f, door, name, r, expect):
     if where:
         f.check(r["where"]["location"] == where,
                 what + "placed %s: %s" % (where, r["where"]["location"]))
-    ok, why = shrink_ok(r)
+    ok, why = shrink_ok(r, name in OUTRIGHT)
     f.check(ok, what + why)
     f.check(r["material"]["source"] == "given", what + "material given")
 
@@ -175,7 +193,7 @@ def check_report(f, door, name, r, expect):
 def make_set(ms, d, name, case):
     _, effects, params, pw, times, material, obs, floors, _ = case
     with open(os.path.join(d, "powder-%s.json" % pw), "w") as fh:
-        json.dump(fast_powder() if pw == "fast" else POWDER, fh)
+        json.dump(capture_powder() if pw == "capture" else POWDER, fh)
     args = [ms, "virtual-lab", "--effect", effects, "--seed", "7",
             "--mill", MILL, "--conditions", "6", "--observables", obs,
             "--powder", os.path.join(d, "powder-%s.json" % pw),
