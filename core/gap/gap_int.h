@@ -629,4 +629,32 @@ double gap_mat_refit(const struct gap_ctx *cx, struct gap_set *ps,
 size_t gap_mat_cols(const struct gap_ctx *cx, struct gap_set *ps,
                     const struct gap_state *s, size_t i, size_t m, double *gm);
 
+/* ------------- one direction of a question (gap_next_dir.c) */
+
+#define GAP_NEXT_DIR_NK (GAP_COMBO_PARAMS + GAP_MAT_NP)
+
+/* B fitted to A's pseudo-data on the set, linearised for the candidates
+ * (gap_next_dir.c, file top). */
+struct gap_next_dir {
+    int k;     /* columns: B's parameters, then km of the material */
+    int km;    /* GAP_MAT_NP when the material is refitted, else 0 */
+    double s0; /* exact separation over the set */
+    double b0[GAP_NEXT_DIR_NK]; /* the set's G^T z (material's columns) */
+    double info[GAP_NEXT_DIR_NK * GAP_NEXT_DIR_NK];
+    double *a, *b, *h, *noise; /* per candidate: z^T z, G^T z, G^T G */
+};
+
+/* Fit B to A's (at pa) pseudo-data on x's set and linearise it for each of
+ * x's candidates into *d. MS_ENOMEM or MS_OK; gap_next_dir_free() after
+ * either. */
+ms_err gap_next_dir_make(const struct gap_work *w, const struct gap_xprob *x,
+                         const struct gap_combo *A, const double *pa,
+                         const struct gap_combo *B, struct gap_next_dir *d);
+
+/* The separation's gain dS when the candidates sel[0..n) are measured,
+ * less their re-run noise share (0 for n = 0). */
+double gap_next_dir_gain(const struct gap_next_dir *d, const int *sel, int n);
+
+void gap_next_dir_free(struct gap_next_dir *d);
+
 #endif /* MILLSIM_GAP_INT_H */
