@@ -409,6 +409,10 @@ enum store_err store_ids(struct store_conn *c, sqlite3_stmt *s,
     enum store_err err = STORE_OK;
     int rc;
 
+    *out_ids = NULL;
+    *out_n = 0;
+    if (s == NULL)
+        return STORE_EIO;
     while ((rc = sqlite3_step(s)) == SQLITE_ROW) {
         if (n == cap) {
             size_t ncap = cap ? 2 * cap : 16;

@@ -576,21 +576,13 @@ enum store_err store_gap_diag_pending_of_job_tx(struct store_conn *c,
 enum store_err store_gap_diag_pending(struct store_conn *c, int64_t **out_ids,
                                       size_t *out_n)
 {
-    sqlite3_stmt *s = STMT(c, Q_DIAG_PENDING);
-
-    if (s == NULL)
-        return STORE_EIO;
-    return store_ids(c, s, out_ids, out_n);
+    return store_ids(c, STMT(c, Q_DIAG_PENDING), out_ids, out_n);
 }
 
 enum store_err store_gap_diag_ready(struct store_conn *c, int64_t **out_ids,
                                     size_t *out_n)
 {
-    sqlite3_stmt *s = STMT(c, Q_DIAG_READY);
-
-    if (s == NULL)
-        return STORE_EIO;
-    return store_ids(c, s, out_ids, out_n);
+    return store_ids(c, STMT(c, Q_DIAG_READY), out_ids, out_n);
 }
 
 /* ------------------------------------------------------------ cancel */

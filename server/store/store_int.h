@@ -216,7 +216,8 @@ enum store_err store_final(struct store_conn *c, int64_t job_id,
                            enum store_state state);
 
 /* The first column (an id) of every row of s, bound by the caller, into
- * a malloc'd array (NULL when none) and its count; resets s. */
+ * a malloc'd array (NULL when none) and its count; resets s. STORE_EIO
+ * when s is NULL (a statement that did not prepare: pass STMT() as is). */
 enum store_err store_ids(struct store_conn *c, sqlite3_stmt *s,
                          int64_t **out_ids, size_t *out_n);
 /* Column copies: a malloc'd string (NULL for NULL; -1 when out of
