@@ -389,7 +389,9 @@ size_t gap_meas_resid(const struct gap_ctx *c, size_t i,
  * wide): the mean and covariance of the modes' coefficients given the
  * rows so far. */
 struct gap_white {
-    int n;
+    int n;   /* modes a row may carry */
+    int act; /* modes 0..act) some row so far has carried (the others are
+              * still at mean 0, covariance I, and cost nothing) */
     double m[GAP_MODES], p[GAP_MODES][GAP_MODES];
 };
 

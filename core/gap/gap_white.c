@@ -50,6 +50,7 @@
 void gap_white_init(struct gap_white *w, int n)
 {
     w->n = n < GAP_MODES ? n : GAP_MODES;
+    w->act = 0;
     for (int i = 0; i < GAP_MODES; i++) {
         w->m[i] = 0.0;
         for (int j = 0; j < GAP_MODES; j++)
@@ -60,11 +61,19 @@ void gap_white_init(struct gap_white *w, int n)
 double gap_white_step(struct gap_white *w, double r, double d, const double *h)
 {
     double g[GAP_MODES], S = d, e = r;
-    int any = 0;
+    int any = 0, n;
 
-    for (int i = 0; i < w->n; i++) {
+    /* A mode no row has carried yet has m 0, P's row and column those of
+     * I, and h 0 in every earlier row: it adds exact zeros to g, S and e
+     * and is left as it is by the update, so only modes 0..act) are
+     * walked, act growing with the highest mode a row carries. */
+    for (int i = w->act; i < w->n; i++)
+        if (h[i] != 0.0)
+            w->act = i + 1;
+    n = w->act;
+    for (int i = 0; i < n; i++) {
         g[i] = 0.0;
-        for (int j = 0; j < w->n; j++)
+        for (int j = 0; j < n; j++)
             g[i] += w->p[i][j] * h[j];
         S += h[i] * g[i];
         e -= h[i] * w->m[i];
@@ -72,9 +81,9 @@ double gap_white_step(struct gap_white *w, double r, double d, const double *h)
     }
     if (!(S > 0.0))
         return 0.0;
-    for (int i = 0; any && i < w->n; i++) {
+    for (int i = 0; any && i < n; i++) {
         w->m[i] += g[i] * e / S;
-        for (int j = 0; j < w->n; j++)
+        for (int j = 0; j < n; j++)
             w->p[i][j] -= g[i] * g[j] / S;
     }
     return e / sqrt(S);
