@@ -12,25 +12,21 @@ same windows and replicates; the two reports must agree (the daemon's
 jobs are the command's cached runs, by spec hash), and each must:
 
 - sizing_offset, layer_cushioning, grinding_limit (x_lim 20 um, ground
-  300-3600 s so that the fines carry weight): be named and placed, and
-  shrink the held-out gap >= 0.70; where the noise floor puts 0.70 out of
-  reach even for the true model (1 - floor/before < 0.70), remove >= 0.90
-  of the explainable gap instead (docs/gap.md#noise-floor: the DEM
-  windows here are 0.1 s, so the simulated side's own scatter is part of
-  the floor);
-- capture_mismatch (factor 0.3, a material 25 x as easy to break, 2 g of
-  it instead of 5, ground 1, 5 and 20 s, so that the coarse classes'
-  breakage moves towards saturation: far from it the captured mass
-  cancels out of the rate, docs/gap.md#size-distributions): be named and
-  placed, and shrink the held-out gap >= 0.70 outright (its gap is about
-  4 x the floor there);
+  300-3600 s so that the fines carry weight), capture_mismatch (factor
+  0.3, a material 25 x as easy to break, 2 g of it instead of 5, ground
+  1, 5 and 20 s, so that the coarse classes' breakage moves towards
+  saturation: far from it the captured mass cancels out of the rate,
+  docs/gap.md#size-distributions): be named and placed, and shrink the
+  held-out gap >= 0.70 outright, issue 22's rule (the method's noise-floor
+  rule, docs/gap.md#noise-floor, is not used here: every set's gap is
+  well above its floor);
 - no hidden effect: name nothing;
 - capture_mismatch (the nominal 0.5) with the material fitted, the slow
   material far from saturation: say that the size data cannot tell it
   from the material, name nothing, and keep its question open;
 - grinding_limit with drive_losses, psd and power at the method's window
   floors (power needs them: at 0.1 s its standard error is ~15 %): name
-  both, and meet the shrink rule above.
+  both, and shrink >= 0.70 outright.
 """
 import json
 import os
@@ -76,8 +72,6 @@ def capture_powder():
 
 # name: (effects, params, powder, times, material, observables, floors,
 #        expected cause(s) and location, or None)
-# Sets whose shrink must reach 0.70 outright (no noise-floor rule).
-OUTRIGHT = ("capture_mismatch",)
 CASES = [
     ("sizing_offset", "sizing_offset", None, "slow", None, "given", "psd",
      False, (["sizing_offset"], "measurement")),
@@ -125,19 +119,11 @@ def service_options(floors):
                            "restitution": 1}}
 
 
-def shrink_ok(r, outright=False):
-    """The shrink rule of docs/gap.md (single and compound causes); with
-    outright, shrink >= 0.70 and no noise-floor rule."""
+def shrink_ok(r):
+    """Issue 22's shrink rule: >= 0.70 of the held-out gap, outright."""
     h = r["holdout"]
-    if h["shrink"] >= 0.70:
-        return True, "shrink %.3f >= 0.70" % h["shrink"]
-    if outright:
-        return False, "shrink %.3f < 0.70 (outright rule)" % h["shrink"]
-    reach = 1.0 - h["noise_floor"] / h["rms_log_before"]
-    expl = h.get("shrink_explainable")
-    ok = reach < 0.70 and expl is not None and expl >= 0.90
-    return ok, ("shrink %.3f, 0.70 out of reach (1 - floor/before = %.3f) "
-                "and explainable %s >= 0.90" % (h["shrink"], reach, expl))
+    return h["shrink"] >= 0.70, "shrink %.3f >= 0.70 (floor %.4f)" % (
+        h["shrink"], h["noise_floor"])
 
 
 def summary(r):
@@ -185,7 +171,7 @@ def check_report(f, door, name, r, expect):
     if where:
         f.check(r["where"]["location"] == where,
                 what + "placed %s: %s" % (where, r["where"]["location"]))
-    ok, why = shrink_ok(r, name in OUTRIGHT)
+    ok, why = shrink_ok(r)
     f.check(ok, what + why)
     f.check(r["material"]["source"] == "given", what + "material given")
 
