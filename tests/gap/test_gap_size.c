@@ -5,8 +5,10 @@
  * placed and shrunk >= 0.7 on held-out conditions; the same set without
  * an effect names nothing; a set whose material is fitted cannot tell
  * capture_mismatch from the material and says so; a compound set of sizes
- * and power names grinding_limit and drive_losses together. On the Emax
- * and on the planetary mill.
+ * and power names grinding_limit and drive_losses together; for every
+ * size effect a set that physically cannot identify it says so and
+ * proposes the measurement that would (test_unid_*). On the Emax and on
+ * the planetary mill.
  *
  * The DEM is the synthetic simulator of synth.h (the cheap path of the
  * other gap method tests) with a per-class stressing-energy spectrum
@@ -484,6 +486,244 @@ static void test_compound(const char *mill)
     gap_set_cleanup(&set);
 }
 
+/*
+ * Sets that physically cannot identify a size effect (issue 22, "a set
+ * that cannot identify it says so, and proposes the measurement that
+ * would"; docs/gap.md#sets-that-cannot-identify-a-size-effect). Each: the
+ * effect's candidate is not identifiable and its note names what would
+ * tell it apart; it is not named as the cause; rep.next has its identify
+ * question; next_experiments serves that question with a measurement of
+ * the kind that would settle it (accept() below).
+ */
+
+/* A virtual-lab set of the mill's design (the first nfirst conditions, 0:
+ * all): size observable obs at the given times at the conditions keep_c
+ * accepts (every one when NULL), power at every condition when
+ * keep_power; truth *t hidden; the material given or fitted. */
+static void make_unid_set(const char *mill, const struct gap_truth *t,
+                          enum gap_observable obs, const double *times,
+                          int ntimes, size_t nfirst, int keep_power,
+                          int (*keep_c)(const struct ms_spec *, const char *),
+                          int material_given, uint64_t seed,
+                          struct gap_set *set)
+{
+    char msg[256] = "";
+    struct grind_powder pw;
+    size_t k = 0;
+
+    CHECK(gap_vlab_design_mill(set, mill, 1u << GAP_OBS_POWER, &short_time, msg,
+                               sizeof msg) == MS_OK);
+    if (nfirst > 0 && nfirst < set->n)
+        set->n = nfirst;
+    powder(&pw, 1);
+    CHECK(gap_vlab_add_size(set, &pw, obs, times, ntimes, sizes_um, NSIZES,
+                            keep_power, msg, sizeof msg) == MS_OK);
+    for (size_t i = 0; i < set->n; i++)
+        if (!gap_observable_is_size(set->m[i].observable) || keep_c == NULL ||
+            keep_c(&set->m[i].spec, mill))
+            set->m[k++] = set->m[i];
+    set->n = k;
+    fill_reality(set, t, seed);
+    if (!material_given) {
+        set->powder.breakage.f_mat_kg_per_j_m = NAN;
+        set->powder.breakage.x_wmin_j_m_per_kg = NAN;
+    }
+}
+
+/* The longest grinding time of the set's size data. */
+static double longest_t(const struct gap_set *set)
+{
+    double t = 0.0;
+    for (size_t i = 0; i < set->n; i++)
+        if (gap_observable_is_size(set->m[i].observable))
+            t = fmax(t, set->m[i].t_grind_s);
+    return t;
+}
+
+/* The diagnosis of set with a next-experiments budget, and the checks of
+ * a set that cannot identify effect e: not identifiable, a note naming
+ * want (and, with the material fitted, saying so), not the cause, an
+ * identify question, at least one item for it that accept() takes. */
+static void check_unid(const char *what, const struct gap_set *set,
+                       enum gap_effect e, int material, const char *want,
+                       int (*accept)(const struct gap_next_item *,
+                                     const struct gap_set *, const char *),
+                       const char *mill)
+{
+    struct gap_report rep;
+    const struct gap_candidate *c = NULL;
+    int q, served = 0, kind = 0;
+
+    if (diagnose_next(set, GAP_NEXT_MAX, &rep) != 0) {
+        CHECK(0);
+        return;
+    }
+    print_report(what, &rep);
+    for (int k = 0; k < rep.n_candidates; k++)
+        if (rep.cand[k].effect == e)
+            c = &rep.cand[k];
+    if (c)
+        printf("    note: %s\n", c->note);
+    CHECK(rep.material == material);
+    CHECK(c != NULL && !c->identifiable);
+    CHECK(c != NULL && strstr(c->note, want) != NULL);
+    CHECK(material != 2 ||
+          (c != NULL && strstr(c->note, "material fitted") != NULL));
+    CHECK(rep.cause != (int)e);
+    for (int k = 0; k < rep.n_causes; k++)
+        CHECK(rep.causes[k].effect != e);
+    q = identify_q(&rep.next, e);
+    CHECK(q >= 0);
+    for (int k = 0; q >= 0 && k < rep.next.n; k++) {
+        const struct gap_next_item *it = &rep.next.item[k];
+        int ok = accept(it, set, mill);
+        kind += ok;
+        served += ok && it->question == q;
+        printf("    item %d: q %d %s t %.0f s at %.0f rpm %.0f mm phi %.2f "
+               "alone %.1f cumulative %.1f%s\n",
+               k + 1, it->question, gap_observable_name(it->observable),
+               it->t_s, it->spec.speed_rpm, it->spec.media_diameter_mm,
+               it->spec.filling_ratio, it->chi2_alone, it->chi2_cumulative,
+               ok ? " (of the kind)" : "");
+    }
+    if (q >= 0)
+        printf("    identify %s: now %.4f after %.4f threshold %.0f\n",
+               gap_effect_name(e), rep.next.q[q].now, rep.next.q[q].after,
+               rep.next.q[q].threshold);
+    /* An item of the kind listed for the question (the one it serves
+     * most), or the list settles the question (after >= threshold) and
+     * holds an item of the kind (it then serves another question more). */
+    CHECK(served >= 1 || (q >= 0 && kind >= 1 &&
+                          rep.next.q[q].after >= rep.next.q[q].threshold));
+    CHECK(q >= 0 && rep.next.q[q].after > rep.next.q[q].now);
+    gap_report_cleanup(&rep);
+}
+
+/* grinding_limit: a size measurement at a longer time than the set has. */
+static int accept_longer(const struct gap_next_item *it,
+                         const struct gap_set *set, const char *mill)
+{
+    (void)mill;
+    return gap_observable_is_size(it->observable) &&
+           it->t_s > longest_t(set) * 1.01;
+}
+
+/*
+ * grinding_limit where the products never come near x_lim: psd at the
+ * first two minutes only (60 and 120 s), the material given. Below x_lim
+ * the limit only slows the re-breakage of fines, and in two minutes few
+ * fines have formed to re-break: the limit at its nominal 5 um changes
+ * the passing by less than the noise. A longer grinding time, whose fines
+ * stop growing, would show it; the search offers twice the longest time
+ * (gap_next_cand.c), which raises the separation but does not reach 16 in
+ * one round (docs/gap.md#sets-that-cannot-identify-a-size-effect).
+ */
+static void test_unid_limit(const char *mill)
+{
+    static const double t_short[2] = {60.0, 120.0};
+    struct gap_truth t = truth_of(GAP_EFFECT_GRINDING_LIMIT, NAN);
+    struct gap_set set;
+    char what[80];
+
+    make_unid_set(mill, &t, GAP_OBS_PSD, t_short, 2, 6, 0, NULL, 1, 15, &set);
+    snprintf(what, sizeof what, "%s grinding_limit, first minute only", mill);
+    check_unid(what, &set, GAP_EFFECT_GRINDING_LIMIT, 1, "long grinding time",
+               accept_longer, mill);
+    gap_set_cleanup(&set);
+}
+
+/* sizing_offset: a size measurement at a grinding time the set lacks. */
+static int accept_other_time(const struct gap_next_item *it,
+                             const struct gap_set *set, const char *mill)
+{
+    (void)mill;
+    if (!gap_observable_is_size(it->observable))
+        return 0;
+    for (size_t i = 0; i < set->n; i++)
+        if (gap_observable_is_size(set->m[i].observable) &&
+            fabs(set->m[i].t_grind_s - it->t_s) < 1e-6 * it->t_s)
+            return 0;
+    return 1;
+}
+
+/*
+ * sizing_offset with the material fitted and one x50 per condition (300
+ * s) at the planetary's first four conditions (10 mm media, 400-800 rpm):
+ * the instrument's factor k moves every ln x50 by ln k, and a refit of
+ * f_mat and x W_m,min moves each by d ln x50 / d ln(S t) times the change
+ * of ln S, nearly the same at these conditions; one number per condition
+ * cannot tell a size factor from a rate change. A second time (the rate
+ * change moves ln x50 along the grinding curve, the size factor not)
+ * would. Planetary only: on the Emax's first 3-6 conditions the refit
+ * misses the factor by chi^2 >= 16 (identifiable), and on the planetary's
+ * first 6 (8 mm media beside 10 mm) too
+ * (docs/gap.md#sets-that-cannot-identify-a-size-effect).
+ */
+static void test_unid_sizing(const char *mill)
+{
+    static const double t_one[1] = {300.0};
+    struct gap_truth t = truth_of(GAP_EFFECT_SIZING_OFFSET, NAN);
+    struct gap_set set;
+    char what[80];
+
+    make_unid_set(mill, &t, GAP_OBS_X50, t_one, 1, 4, 0, NULL, 0, 16, &set);
+    snprintf(what, sizeof what, "%s sizing_offset, x50 at 300 s, fitted", mill);
+    check_unid(what, &set, GAP_EFFECT_SIZING_OFFSET, 2, "second time",
+               accept_other_time, mill);
+    gap_set_cleanup(&set);
+}
+
+/* The one layer thickness of the cushioning set: a media size and filling
+ * that two speeds of the mill's design share (Emax 10 mm at 0.3: 600 and
+ * 1200 rpm; planetary 10 mm at 0.4: 600 and 800 rpm). */
+static void one_layer(const char *mill, double *d, double *phi)
+{
+    int pl = strcmp(mill, "planetary") == 0;
+    *d = 10.0;
+    *phi = pl ? 0.4 : 0.3;
+}
+
+static int keep_one_layer(const struct ms_spec *s, const char *mill)
+{
+    double d, phi;
+    one_layer(mill, &d, &phi);
+    return fabs(s->media_diameter_mm - d) < 1e-9 &&
+           fabs(s->filling_ratio - phi) < 1e-9;
+}
+
+/* layer_cushioning: a size measurement at another media size or filling
+ * (another layer thickness L). */
+static int accept_other_layer(const struct gap_next_item *it,
+                              const struct gap_set *set, const char *mill)
+{
+    (void)set;
+    return gap_observable_is_size(it->observable) &&
+           !keep_one_layer(&it->spec, mill);
+}
+
+/*
+ * layer_cushioning with the material fitted and size data at one layer
+ * thickness only (one media size and filling, several speeds; power at
+ * every condition of the design). eta = 1 / (1 + L / L_c) then is one
+ * constant, and Vogel-Peukert's f_mat x k (eta W_m - W_m,min) =
+ * (eta f_mat) x k (W_m - W_m,min / eta): the refitted material absorbs it
+ * exactly. Size data at another media size or filling (another L) would
+ * tell them apart; power never sees the cushion.
+ */
+static void test_unid_cushion(const char *mill)
+{
+    struct gap_truth t = truth_of(GAP_EFFECT_LAYER_CUSHIONING, NAN);
+    struct gap_set set;
+    char what[80];
+
+    make_unid_set(mill, &t, GAP_OBS_PSD, times_s, 3, 0, 1, keep_one_layer, 0,
+                  17, &set);
+    snprintf(what, sizeof what, "%s layer_cushioning, one layer, fitted", mill);
+    check_unid(what, &set, GAP_EFFECT_LAYER_CUSHIONING, 2,
+               "another layer thickness", accept_other_layer, mill);
+    gap_set_cleanup(&set);
+}
+
 int main(int argc, char **argv)
 {
     const char *mills[2] = {"emax", "planetary"};
@@ -495,6 +735,12 @@ int main(int argc, char **argv)
             test_next_settles(argv[1]);
         else if (strcmp(argv[2], "compound") == 0)
             test_compound(argv[1]);
+        else if (strcmp(argv[2], "unid_limit") == 0)
+            test_unid_limit(argv[1]);
+        else if (strcmp(argv[2], "unid_sizing") == 0)
+            test_unid_sizing(argv[1]);
+        else if (strcmp(argv[2], "unid_cushion") == 0)
+            test_unid_cushion(argv[1]);
         else if (e < 0)
             test_null(argv[1]);
         else
@@ -523,6 +769,10 @@ int main(int argc, char **argv)
             test_named(mills[m], GAP_EFFECT_FRICTION, NAN, GAP_LOC_INSIDE);
         }
         test_compound(mills[m]);
+        test_unid_limit(mills[m]);
+        test_unid_cushion(mills[m]);
+        if (m == 1) /* the Emax identifies it: test_unid_sizing */
+            test_unid_sizing(mills[m]);
     }
     return check_report();
 }
