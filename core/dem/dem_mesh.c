@@ -56,68 +56,142 @@ static double seg_dist2(const double x[3], const double u[3], const double v[3])
     return d2;
 }
 
-#define MAXPATCH 8 /* plane patches one medium's list can fold */
+#define MAXPATCH 8 /* patches one medium's list can fold */
 
-/* The plane patches among medium p's candidates list[0 .. n) that fold to
- * their plane (docs/meshes.md#speed): p projects into a triangle
- * of the patch, and no border edge of the patch comes within move (the
- * most p moves before the lists are taken again) of that projection, so
- * wherever p goes until then it projects inside the patch and touches it
- * only in its face. The border edges that near are of triangles within
- * sqrt(s^2 + move^2) of p (s: p's distance to the plane), so in the list
+/* The patch triangle t is in: a plane patch's number, a cylinder patch's
+ * root (both the lowest triangle index of the patch), or -1. */
+static int patch_of(const struct mesh_grid *g, const struct mtri *t)
+{
+    return t->patch >= 0 ? t->patch : t->prim >= 0 ? g->cyl[t->prim].root : -1;
+}
+
+/* A patch met in fold_patches's list: its number, the verdict so far (0
+ * open, 1 folds, -1 not, 2 out of reach), and for a cylinder patch the
+ * point x0 of the cylinder nearest p and the most that point moves (mv). */
+struct fold {
+    int id, ok;
+    double x0[3], mv;
+};
+
+/* Open patch f of triangle t for p: a plane's x0 is t's. A cylinder's is
+ * p's projection onto it; while p moves by move that point moves by at
+ * most mv = move max(1, R / (rho - move)) (across the axis the projection
+ * scales by R / rho; along it by 1). A point y of the cylinder within mv
+ * of x0 is within sqrt(s^2 + max(1, rho / R) mv^2) of p (|p - y|^2 = s^2
+ * + (rho / R) chord^2 + dz^2), and a border edge's points within the
+ * patch's sag of the cylinder: beyond cut, such an edge may be missing
+ * from the list, and the patch does not fold. A medium farther from the
+ * cylinder than r + move and the surface's departure from it (twice
+ * MESH_PRIM_SURF r, for the points between those the build checks, and
+ * the vertices' res) cannot touch the patch before the
+ * lists are taken again: out of reach, its triangles are dropped. */
+static void fold_open(const struct mesh_grid *g, const struct mtri *t,
+                      const double p[3], double r, double cut, double move,
+                      struct fold *f)
+{
+    f->ok = 0;
+    f->mv = move;
+    if (t->prim < 0)
+        return;
+    const struct mesh_cyl *y = &g->cyl[t->prim];
+    double n[3];
+    const double s = mesh_cyl_s(y, p, n);
+    const double rho = y->R + y->sgn * s;
+    if (-s - move > (r + 2.0 * MESH_PRIM_SURF * r + y->res) * (1.0 + 1e-9)) {
+        f->ok = 2;
+        return;
+    }
+    if (!(rho > move)) {
+        f->ok = -1;
+        return;
+    }
+    f->mv = move * fmax(1.0, y->R / (rho - move));
+    const double reach = sqrt(s * s + fmax(1.0, rho / y->R) * f->mv * f->mv);
+    if (!((reach + y->sag) * (1.0 + 1e-9) < cut)) {
+        f->ok = -1;
+        return;
+    }
+    for (int k = 0; k < 3; k++)
+        f->x0[k] = p[k] - s * n[k];
+}
+
+/* The patches among medium p's candidates list[0 .. n) that fold
+ * (docs/meshes.md#speed): a plane patch to its plane, a cylinder patch
+ * (mesh_prim.c) to its cylinder. The condition is the same: p projects
+ * into a triangle of the patch, and no border edge of the patch comes
+ * within move (the most p moves before the lists are taken again; for a
+ * cylinder the most its projection moves then, fold_open) of that
+ * projection, so wherever p goes until then it projects inside the
+ * patch and meets it only where the plane or the cylinder is. The border
+ * edges that near are of triangles within sqrt(s^2 + move^2) of p (s:
+ * p's distance to the plane; for a cylinder |s| + mv), so in the list
  * when that is below cut; a patch farther off is not folded. pid[] gets
  * the folding patches; returns their number. */
 static int fold_patches(const struct mesh_grid *g, const int *list, int n,
-                        const double p[3], double cut, double move,
-                        int pid[MAXPATCH])
+                        const double p[3], double r, double cut, double move,
+                        int pid[MAXPATCH], int drop[MAXPATCH])
 {
-    int id[MAXPATCH], ok[MAXPATCH], np = 0;
+    struct fold f[MAXPATCH];
+    int np = 0;
     const double far2 = cut * cut - move * move;
     for (int e = 0; e < n; e++) {
         const struct mtri *t = &g->t[list[e]];
-        if (t->patch < 0)
+        const int id = patch_of(g, t);
+        if (id < 0)
             continue;
         int a = 0;
-        while (a < np && id[a] != t->patch)
+        while (a < np && f[a].id != id)
             a++;
         if (a == np) {
             if (np == MAXPATCH)
                 continue; /* its triangles stay listed one by one */
-            id[np] = t->patch;
-            ok[np++] = 0;
+            f[np].id = id;
+            fold_open(g, t, p, r, cut, move, &f[np++]);
         }
-        if (ok[a] < 0)
+        if (f[a].ok < 0 || f[a].ok == 2)
             continue;
-        double s = vdot(t->n, p) - t->off;
-        if (s * s >= far2) {
-            ok[a] = -1;
-            continue;
+        const double *x0 = f[a].x0;
+        double xp[3];
+        if (t->prim < 0) { /* a plane: p's projection onto it */
+            const double s = vdot(t->n, p) - t->off;
+            if (s * s >= far2) {
+                f[a].ok = -1;
+                continue;
+            }
+            for (int k = 0; k < 3; k++)
+                xp[k] = p[k] - s * t->n[k];
+            x0 = xp;
         }
-        double x0[3];
-        for (int k = 0; k < 3; k++)
-            x0[k] = p[k] - s * t->n[k];
+        const double mv = f[a].mv;
+        /* m[k] lies in t's plane, so m[k] . x0 = m[k] . p for a plane's
+         * projection (the first code's, bit for bit) */
+        const double *xi = t->prim < 0 ? p : x0;
         const double *c[4] = {t->a, t->b, t->c, t->a};
-        for (int k = 0; k < 3 && ok[a] >= 0; k++) {
+        for (int k = 0; k < 3 && f[a].ok >= 0; k++) {
             if (!(t->pedge >> k & 1))
                 continue;
             /* the segment is at least as far as its line, |m_k . x0 -
-             * eo_k| (m_k . x0 = m_k . p): beyond move by a margin far
-             * above rounding, no segment distance needed (a lid's fan:
-             * every sliver's rim edge, far from a medium over the lid) */
-            const double el = fabs(vdot(t->m[k], p) - t->eo[k]);
-            if (el > move * (1.0 + 1e-9))
+             * eo_k|: beyond mv by a margin far above rounding, no segment
+             * distance needed (a lid's fan: every sliver's rim edge, far
+             * from a medium over the lid) */
+            const double el = fabs(vdot(t->m[k], xi) - t->eo[k]);
+            if (el > mv * (1.0 + 1e-9))
                 continue;
-            if (seg_dist2(x0, c[k], c[k + 1]) <= move * move)
-                ok[a] = -1;
+            if (seg_dist2(x0, c[k], c[k + 1]) <= mv * mv)
+                f[a].ok = -1;
         }
-        if (ok[a] >= 0 && vdot(t->m[0], p) <= t->eo[0] &&
-            vdot(t->m[1], p) <= t->eo[1] && vdot(t->m[2], p) <= t->eo[2])
-            ok[a] = 1; /* m[k] lies in the plane: m[k] . x0 = m[k] . p */
+        /* x0 over t's face (a cylinder's x0 is within the sagitta of t's
+         * plane, and no border is within mv of it: inside the patch) */
+        if (f[a].ok >= 0 && vdot(t->m[0], xi) <= t->eo[0] &&
+            vdot(t->m[1], xi) <= t->eo[1] && vdot(t->m[2], xi) <= t->eo[2])
+            f[a].ok = 1;
     }
     int nf = 0;
     for (int a = 0; a < np; a++)
-        if (ok[a] == 1)
-            pid[nf++] = id[a];
+        if (f[a].ok >= 1) {
+            drop[nf] = f[a].ok == 2;
+            pid[nf++] = f[a].id;
+        }
     return nf;
 }
 
@@ -226,24 +300,25 @@ ms_err dem_mesh_candidates(struct dem *d)
             }
         }
         out |= !out && mesh_escaped(g, c, p, &nb, cut, d->r);
-        /* a folding plane patch is listed once, as -1 - its patch number,
-         * where its first triangle was */
-        int pid[MAXPATCH];
-        int nf = fold_patches(g, &d->mlist[m0], (int)(nm - m0), p, cut,
-                              0.5 * d->skin, pid);
+        /* a folding patch is listed once, as -1 - its number (the
+         * root's index: a plane's or a cylinder's, by its prim), where its
+         * first triangle was */
+        int pid[MAXPATCH], drop[MAXPATCH];
+        int nf = fold_patches(g, &d->mlist[m0], (int)(nm - m0), p, d->r, cut,
+                              0.5 * d->skin, pid, drop);
         if (nf == 0)
             continue;
         int done[MAXPATCH] = {0};
         long w = m0;
         for (long e = m0; e < nm; e++) {
-            const int tp = g->t[d->mlist[e]].patch;
+            const int tp = patch_of(g, &g->t[d->mlist[e]]);
             int a = 0;
             while (a < nf && (tp < 0 || pid[a] != tp))
                 a++;
             if (a == nf) {
                 d->mlb[w] = d->mlb[e];
                 d->mlist[w++] = d->mlist[e];
-            } else if (!done[a]++) {
+            } else if (!drop[a] && !done[a]++) {
                 d->mlb[w] = 0.0; /* a patch: measured at every refresh */
                 d->mlist[w++] = -1 - tp;
             }

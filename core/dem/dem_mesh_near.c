@@ -160,17 +160,26 @@ static void band_build(struct dem *d, int i, int nn)
     const double *pl = &d->mpl[4 * (size_t)c0];
     double *sr = &d->msr[c0];
     double *nb = &d->mband[BAND_REC * (size_t)i];
-    int top = 0;
+    /* A cylinder entry's plane is 0 (dem_mesh_near_refresh): its offset
+     * is 0 wherever the medium is, inside every band (lo < -lim + |D| and
+     * hi > lim - |D|, |D| < the near skin's half, far below lim), so it is
+     * always tested; it takes no part in n0 and W, and its offset 0 in
+     * the least and the largest keeps the band from being empty. */
+    int top = -1;
     for (int e = 0; e < nn; e++) {
-        sr[e] = vdot(&pl[4 * e], ref) - pl[4 * e + 3];
-        if (sr[e] > sr[top])
+        const double *n = &pl[4 * e];
+        sr[e] = vdot(n, ref) - pl[4 * e + 3];
+        if ((n[0] != 0.0 || n[1] != 0.0 || n[2] != 0.0) &&
+            (top < 0 || sr[e] > sr[top]))
             top = e;
     }
     double spread = 0.0;
     for (int k = 0; k < 3; k++)
-        nb[k] = nn > 0 ? pl[4 * top + k] : 0.0;
-    for (int e = 0; e < nn; e++) {
+        nb[k] = top >= 0 ? pl[4 * top + k] : 0.0;
+    for (int e = 0; e < nn && top >= 0; e++) {
         const double *n = &pl[4 * e];
+        if (n[0] == 0.0 && n[1] == 0.0 && n[2] == 0.0)
+            continue;
         const double a = n[0] - nb[0], b = n[1] - nb[1], c = n[2] - nb[2];
         spread = fmax(spread, a * a + b * b + c * c);
     }
@@ -208,8 +217,11 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
         }
         const int x = d->mlist[e];
         const struct mtri *t = &g->t[x < 0 ? -1 - x : x];
-        if (x < 0) { /* a plane patch (dem_mesh.c): its plane's distance */
-            double s = vdot(t->n, p) - t->off;
+        const int cyl = x < 0 && t->prim >= 0;
+        if (x < 0) { /* a plane or cylinder patch (dem_mesh.c): its
+                      * plane's or cylinder's distance */
+            double s = cyl ? mesh_cyl_s(&g->cyl[t->prim], p, NULL)
+                           : vdot(t->n, p) - t->off;
             *lb = 0.0;
             if (!(s > -cut && s < cut))
                 continue;
@@ -217,11 +229,12 @@ int dem_mesh_near_refresh(struct dem *d, int i, const int **cand)
             continue;
         }
         /* the plane beside the index: a step's first test reads these
-         * 32 bytes, not the triangle's record (find_hits, dem_mesh_walls.c) */
+         * 32 bytes, not the triangle's record (find_hits, dem_mesh_walls.c);
+         * a cylinder has none, 0 (its plane test always passes) */
         double *pl = &d->mpl[4 * ((size_t)c0 + (size_t)nn)];
         for (int k = 0; k < 3; k++)
-            pl[k] = t->n[k];
-        pl[3] = t->off;
+            pl[k] = cyl ? 0.0 : t->n[k];
+        pl[3] = cyl ? 0.0 : t->off;
         d->mnear[c0 + nn++] = x;
     }
     for (int k = 0; k < 3; k++)

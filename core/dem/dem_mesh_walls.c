@@ -79,7 +79,9 @@ struct hit {
     double n[3]; /* outward, jar frame */
     double q[3]; /* contact point (edge or vertex hits) */
     int tri;
-    int face; /* closest point inside the face */
+    /* closest point inside the face (1; 2 on a folded cylinder patch,
+     * whose tri is the patch's root), or on an edge or vertex (0) */
+    int face;
 };
 
 #define MERGE_DEG MESH_MERGE_DEG /* one smooth surface: normals within */
@@ -190,9 +192,10 @@ static int screen_entry(const struct mesh_grid *g, int ce, const double *ple,
         if (s <= -lim_max || s >= lim_max)
             return 0;
     }
-    if (ce < 0) { /* a plane patch: its face (dem_mesh_candidates) */
+    if (ce < 0) { /* a plane or cylinder patch (dem_mesh_candidates) */
         const struct mtri *t = &g->t[-1 - ce];
-        double s = vdot(t->n, p) - t->off;
+        double s = t->prim >= 0 ? mesh_cyl_s(&g->cyl[t->prim], p, NULL)
+                                : vdot(t->n, p) - t->off;
         if (s <= -r || s >= r)
             return 0;
         o->s = s;
@@ -237,15 +240,22 @@ static void add_hit(const struct mesh_grid *g, int ce, const double p[3],
                     double r, const struct screen *o, struct hit *h, int *nh)
 {
     const double s = o->s;
-    if (ce < 0) { /* a plane patch: its face */
+    /* a plane patch: its face; a cylinder patch: the cylinder's (face 2:
+     * covered() asks the cylinder) */
+    if (ce < 0) {
         const struct mtri *t = &g->t[-1 - ce];
         struct hit *x = hit_slot(h, nh, -s);
         if (x) {
             x->tri = -1 - ce;
             x->gap = -s;
             x->face = 1;
-            for (int k = 0; k < 3; k++)
-                x->n[k] = t->n[k];
+            if (t->prim >= 0) {
+                mesh_cyl_s(&g->cyl[t->prim], p, x->n);
+                x->face = 2;
+            } else {
+                for (int k = 0; k < 3; k++)
+                    x->n[k] = t->n[k];
+            }
         }
         return;
     }
@@ -444,6 +454,12 @@ static int covered(const struct mesh_grid *g, const struct hit *h, int nh,
          * the triangle: no closest point needed (the side wall's edges
          * beside a lid's face hit) */
         const struct mtri *t = &g->t[h[b].tri];
+        if (h[b].face == 2) { /* a cylinder: q on it, to its vertices' fit */
+            const struct mesh_cyl *y = &g->cyl[t->prim];
+            if (fabs(mesh_cyl_s(y, q, NULL)) <= tol + y->res * (1.0 + 1e-3))
+                return 1;
+            continue;
+        }
         const double s = vdot(t->n, q) - t->off;
         if (s > tol || s < -tol)
             continue;

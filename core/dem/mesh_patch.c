@@ -31,14 +31,9 @@
  * as "no bend". */
 #define PATCH_SINE 1e-12
 
-struct pedge {
-    int lo, hi; /* vertex numbers, lo < hi */
-    int tri, k; /* triangle, its edge k (ab, bc, ca) */
-};
-
-static int pedge_cmp(const void *x, const void *y)
+static int edge_cmp(const void *x, const void *y)
 {
-    const struct pedge *a = x, *b = y;
+    const struct mesh_edge *a = x, *b = y;
     if (a->lo != b->lo)
         return a->lo < b->lo ? -1 : 1;
     if (a->hi != b->hi)
@@ -46,8 +41,37 @@ static int pedge_cmp(const void *x, const void *y)
     return a->tri < b->tri ? -1 : a->tri > b->tri;
 }
 
-/* Union-find root of i (path halving). */
-static int root(int *up, int i)
+struct mesh_edge *mesh_edges(const struct ms_mesh *m, int nt)
+{
+    struct mesh_edge *e = malloc(3 * (size_t)nt * sizeof *e);
+    if (!e)
+        return NULL;
+    for (int i = 0; i < nt; i++)
+        for (int k = 0; k < 3; k++) {
+            int v0 = m->tri[3 * i + k], v1 = m->tri[3 * i + (k + 1) % 3];
+            struct mesh_edge *x = &e[3 * i + k];
+            x->lo = v0 < v1 ? v0 : v1;
+            x->hi = v0 < v1 ? v1 : v0;
+            x->tri = i;
+            x->k = k;
+        }
+    qsort(e, 3 * (size_t)nt, sizeof *e, edge_cmp);
+    return e;
+}
+
+int mesh_edge_pair(const struct mesh_edge *e, size_t n, size_t a)
+{
+    if (a + 1 >= n)
+        return 0;
+    const struct mesh_edge *x = &e[a], *y = &e[a + 1];
+    if (x->lo != y->lo || x->hi != y->hi)
+        return 0;
+    if (a + 2 < n && e[a + 2].lo == x->lo && e[a + 2].hi == x->hi)
+        return 0; /* three or more */
+    return !(a > 0 && e[a - 1].lo == x->lo && e[a - 1].hi == x->hi);
+}
+
+int mesh_uf_root(int *up, int i)
 {
     while (up[i] != i) {
         up[i] = up[up[i]];
@@ -70,44 +94,36 @@ static int coplanar(const struct mtri *t, const struct mtri *u)
 int mesh_patch_build(struct mesh_grid *g, const struct ms_mesh *m)
 {
     const int nt = g->nt;
+    const size_t ne = 3 * (size_t)nt;
     int rc = -1;
-    struct pedge *e = malloc(3 * (size_t)nt * sizeof *e);
+    struct mesh_edge *e = NULL;
     int *up = malloc((size_t)nt * sizeof *up);
     int *size = calloc((size_t)nt, sizeof *size);
-    if (!e || !up || !size)
-        goto out;
     for (int i = 0; i < nt; i++) {
         g->t[i].patch = -1;
         g->t[i].pedge = 7;
-        up[i] = i;
     }
+    if (!up || !size)
+        goto out;
     rc = 0;
     if (g->per_triangle)
         goto out; /* every triangle is its own contact */
+    e = mesh_edges(m, nt);
+    if (!e) {
+        rc = -1;
+        goto out;
+    }
     for (int i = 0; i < nt; i++)
-        for (int k = 0; k < 3; k++) {
-            int v0 = m->tri[3 * i + k], v1 = m->tri[3 * i + (k + 1) % 3];
-            struct pedge *x = &e[3 * i + k];
-            x->lo = v0 < v1 ? v0 : v1;
-            x->hi = v0 < v1 ? v1 : v0;
-            x->tri = i;
-            x->k = k;
-        }
-    qsort(e, 3 * (size_t)nt, sizeof *e, pedge_cmp);
+        up[i] = i;
     /* an edge of exactly two triangles (a manifold edge) joins them when
      * they are one plane; the union keeps the lower index as the root */
-    for (size_t a = 0; a + 1 < 3 * (size_t)nt; a++) {
-        const struct pedge *x = &e[a], *y = &e[a + 1];
-        if (x->lo != y->lo || x->hi != y->hi)
+    for (size_t a = 0; a + 1 < ne; a++) {
+        if (!mesh_edge_pair(e, ne, a))
             continue;
-        if (a + 2 < 3 * (size_t)nt && e[a + 2].lo == x->lo &&
-            e[a + 2].hi == x->hi)
-            continue; /* three or more: not joined here */
-        if (a > 0 && e[a - 1].lo == x->lo && e[a - 1].hi == x->hi)
-            continue;
+        const struct mesh_edge *x = &e[a], *y = &e[a + 1];
         if (!coplanar(&g->t[x->tri], &g->t[y->tri]))
             continue;
-        int rx = root(up, x->tri), ry = root(up, y->tri);
+        int rx = mesh_uf_root(up, x->tri), ry = mesh_uf_root(up, y->tri);
         if (rx == ry)
             continue;
         if (rx < ry)
@@ -116,22 +132,17 @@ int mesh_patch_build(struct mesh_grid *g, const struct ms_mesh *m)
             up[rx] = ry;
     }
     for (int i = 0; i < nt; i++)
-        size[root(up, i)]++;
+        size[mesh_uf_root(up, i)]++;
     for (int i = 0; i < nt; i++) {
-        int r = root(up, i);
+        int r = mesh_uf_root(up, i);
         g->t[i].patch = size[r] > 1 ? r : -1;
     }
     /* an edge is inside its patch when the triangle across it is of the
      * same patch (a manifold edge, checked as above) */
-    for (size_t a = 0; a + 1 < 3 * (size_t)nt; a++) {
-        const struct pedge *x = &e[a], *y = &e[a + 1];
-        if (x->lo != y->lo || x->hi != y->hi)
+    for (size_t a = 0; a + 1 < ne; a++) {
+        if (!mesh_edge_pair(e, ne, a))
             continue;
-        if (a + 2 < 3 * (size_t)nt && e[a + 2].lo == x->lo &&
-            e[a + 2].hi == x->hi)
-            continue;
-        if (a > 0 && e[a - 1].lo == x->lo && e[a - 1].hi == x->hi)
-            continue;
+        const struct mesh_edge *x = &e[a], *y = &e[a + 1];
         struct mtri *t = &g->t[x->tri], *u = &g->t[y->tri];
         if (t->patch < 0 || t->patch != u->patch)
             continue;

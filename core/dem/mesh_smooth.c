@@ -282,5 +282,8 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
     free(inc);
     free(vstate);
     free(vnflat);
-    return mesh_patch_build(g, m); /* mesh_patch.c: needs smooth decided */
+    /* mesh_patch.c and mesh_prim.c: both need smooth decided */
+    if (mesh_patch_build(g, m) != 0)
+        return -1;
+    return mesh_prim_build(g, m, r);
 }

@@ -44,6 +44,7 @@ void mesh_grid_free(struct mesh_grid *g)
     free(g->cchunk);
     free(g->cbox);
     free(g->cside);
+    free(g->cyl);
     free(g);
 }
 
@@ -63,6 +64,7 @@ static int load_triangles(struct mesh_grid *g, const struct ms_chamber *c)
     for (int i = 0; i < m->nt; i++) {
         struct mtri *t = &g->t[i];
         t->patch = -1; /* in no plane patch until mesh_patch_build */
+        t->prim = -1;  /* nor on a cylinder until mesh_prim_build */
         mesh_to_jar(c, &m->xyz[3 * m->tri[3 * i]], t->a);
         mesh_to_jar(c, &m->xyz[3 * m->tri[3 * i + 1]], t->b);
         mesh_to_jar(c, &m->xyz[3 * m->tri[3 * i + 2]], t->c);

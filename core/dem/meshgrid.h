@@ -53,6 +53,12 @@ struct mtri {
      * patch across it). */
     int patch;
     unsigned char pedge;
+    /* The cylinder patch (merged counting; mesh_prim.c): the index in
+     * struct mesh_grid's cyl of the connected smooth triangles that lie on
+     * one cylinder, -1 if none (flat, or on no cylinder found); then bit k
+     * of pedge set: edge k is on that patch's border. (In the padding
+     * before a: the record stays 328 bytes.) */
+    int prim;
     double a[3], b[3], c[3];
     /* The smooth surface the triangle stands for (merged counting;
      * docs/meshes.md#contacts): the unit normal of that surface at each
@@ -101,6 +107,71 @@ struct mtri {
  * (place.h: MESH_REACH 1.15 r; skin/2 = 0.1 r). */
 #define MESH_BULGE_MAX 0.04
 
+/*
+ * A cylinder that a patch of smooth triangles lies on (mesh_prim.c;
+ * docs/meshes.md#speed): its vertices within res <= MESH_PRIM_POS r of
+ * it, its smooth (Phong) surface within MESH_PRIM_SURF r, its corner
+ * normals within MESH_PRIM_ANG of the cylinder's. A medium that stays
+ * over the patch, away from its border, meets that surface where the
+ * cylinder is, so it is measured to the cylinder: one distance and one
+ * normal (dem_mesh.c folds such a patch into one entry of its list, as it
+ * folds a plane patch into its plane).
+ */
+struct mesh_cyl {
+    double c[3]; /* a point of the axis (m) */
+    double a[3]; /* unit axis */
+    double R;    /* radius (m) */
+    double sgn;  /* +1: the cavity inside it (a jar's wall); -1: outside */
+    double res;  /* the largest |rho - R| of its vertices (m) */
+    double sag;  /* the largest sag of its triangles (m; struct mtri) */
+    int root;    /* the patch's lowest triangle index (its list entry) */
+};
+
+/* A cylinder's vertices lie within this times r of it: 1e-5 of a 5 mm
+ * medium's radius is 25 nm, ten times a float32 STL's rounding (2 nm at
+ * 26 mm) and far below a mill's overlaps (micrometres). */
+#define MESH_PRIM_POS 1e-5
+
+/* Its smooth surface (Phong's, at the edge midpoints and the centroid)
+ * within this times r of it. Where a medium's list is taken with the
+ * patch folded and where not, the wall is the cylinder or that surface:
+ * the two differ by at most this, 1 % of the hop the smooth rule admits
+ * (MESH_SMOOTH_HOP). It is not 0 on a CAD export: its side strips run
+ * the jar's height (26 mm) and a corner normal tipped along them by 1e-5
+ * rad (by the fillet's facets round the corner) moves the middle of the
+ * strip by 140 nm; the vertices, and so the jar, are on the cylinder. */
+#define MESH_PRIM_SURF 1e-4
+
+/* ... and its corner normals by at most this (radians) from the
+ * cylinder's: 20 times the scatter of a 4096-segment float32 cylinder's
+ * corner normals (5e-5); turning the contact's normal by 1e-3 rad changes
+ * its normal force by 5e-7 of itself. */
+#define MESH_PRIM_ANG 1e-3
+
+/* The fewest triangles a cylinder patch holds: a smaller one is left to
+ * the smooth surface (its fit would rest on too few vertices, and a
+ * medium seldom stays over it long enough to gain from the fold). */
+#define MESH_PRIM_MIN 16
+
+/* The signed distance of p from cylinder y, > 0 beyond the wall (in the
+ * solid), and with n non-NULL the outward unit normal there: rho the
+ * distance from the axis, s = sgn (rho - R), n = sgn (radial unit). p is
+ * never on the axis where this is asked (the fold needs rho > the most
+ * the medium moves: dem_mesh.c). */
+static inline double mesh_cyl_s(const struct mesh_cyl *y, const double p[3],
+                                double n[3])
+{
+    double d[3] = {p[0] - y->c[0], p[1] - y->c[1], p[2] - y->c[2]};
+    const double ax = vdot(d, y->a);
+    for (int k = 0; k < 3; k++)
+        d[k] -= ax * y->a[k];
+    const double rho = sqrt(vdot(d, d));
+    if (n)
+        for (int k = 0; k < 3; k++)
+            n[k] = y->sgn * d[k] / rho;
+    return y->sgn * (rho - y->R);
+}
+
 enum { CELL_OUT = 0, CELL_IN = 1, CELL_SURF = 2 };
 
 /* Entries of a cell's list under one chunk box, and the most boxes a grid
@@ -146,8 +217,10 @@ struct mesh_grid {
      * value. NULL: none kept (out of memory). */
     atomic_uchar *cside;
     double far;
-    int per_triangle; /* MS_MESH_PER_TRIANGLE */
-    double bulge_max; /* largest t[].bulge (m; mesh_smooth_build) */
+    int per_triangle;     /* MS_MESH_PER_TRIANGLE */
+    double bulge_max;     /* largest t[].bulge (m; mesh_smooth_build) */
+    struct mesh_cyl *cyl; /* the cylinder patches (mesh_prim.c) */
+    int ncyl;
 };
 
 /* Jar-frame point of a file point v under chamber c (resolved). */
@@ -186,6 +259,33 @@ double mesh_smooth_lip(const struct mtri *t);
  * is in a patch: the results are the same, only dearer).
  */
 int mesh_patch_build(struct mesh_grid *g, const struct ms_mesh *m);
+
+/*
+ * The cylinder patches of grid g (struct mtri's prim and pedge, g->cyl;
+ * mesh_prim.c), from the edges of mesh m and the smooth surface for media
+ * of radius r, once the plane patches are known. 0, or -1 out of memory
+ * (then no triangle is in one: the results are the smooth surface's,
+ * only dearer).
+ */
+int mesh_prim_build(struct mesh_grid *g, const struct ms_mesh *m, double r);
+
+/* The edges of a mesh (mesh_patch.c): vertex numbers lo < hi, the
+ * triangle and its edge k (ab, bc, ca). */
+struct mesh_edge {
+    int lo, hi;
+    int tri, k;
+};
+
+/* The 3 nt edges of m's triangles sorted by (lo, hi, tri), malloc'd;
+ * NULL out of memory. */
+struct mesh_edge *mesh_edges(const struct ms_mesh *m, int nt);
+
+/* Are e[a] and e[a + 1] (of n) the two triangles of a manifold edge (an
+ * edge of exactly two triangles)? */
+int mesh_edge_pair(const struct mesh_edge *e, size_t n, size_t a);
+
+/* Union-find root of i (path halving). */
+int mesh_uf_root(int *up, int i);
 
 /* mesh_grid_new calls since the process started: the count
  * tests/core/test_prepare.c checks (a mesh job builds one grid). */

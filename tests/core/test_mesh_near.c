@@ -184,10 +184,27 @@ static struct mesh_grid *cylinder_grid(struct ms_mesh *m, double r)
     return g;
 }
 
+/* The list entry of triangle t's patch (core/dem/dem_mesh.c: a plane
+ * patch's number or a cylinder patch's root), -1 if it is in none. */
+static int patch_root(const struct mesh_grid *g, int t)
+{
+    const struct mtri *u = &g->t[t];
+    return u->patch >= 0 ? u->patch : u->prim >= 0 ? g->cyl[u->prim].root : -1;
+}
+
+/* Triangles on a cylinder patch. */
+static int cyl_count(const struct mesh_grid *g)
+{
+    int n = 0;
+    for (int t = 0; t < g->nt; t++)
+        n += g->t[t].prim >= 0;
+    return n;
+}
+
 /* What the walks of test_near_lists count. */
 struct walk_tally {
     long missing, unordered, near_sum, cand_sum, hits;
-    long refreshes, calls, folded, outside, centre_sum;
+    long refreshes, calls, folded, folded_cyl, outside, centre_sum;
     long band[3], relisted, relist_bad;
 };
 
@@ -220,29 +237,42 @@ static void near_step_check(const struct dem *d, int i, const int *cand, int nn,
      * here (find_hits in core/dem/dem_mesh_walls.c) */
     band_count(d, i, cand, nn, w->band);
     /* every triangle of the mesh within r is in it, itself or as its
-     * plane patch */
+     * plane or cylinder patch */
     for (int t = 0; t < g->nt; t++) {
         if (!mtri_within(&g->t[t], p, d->r))
             continue;
         w->hits++;
+        const int root = patch_root(g, t);
         int in = 0;
         for (int k = 0; k < nn && !in; k++)
-            in = cand[k] == t ||
-                 (g->t[t].patch >= 0 && cand[k] == -1 - g->t[t].patch);
+            in = cand[k] == t || (root >= 0 && cand[k] == -1 - root);
         w->missing += !in;
     }
     /* a listed plane patch: the medium projects into one of its triangles
      * (brute force), so it touches the patch only in its face, which is
-     * what the step tests */
+     * what the step tests; a listed cylinder patch: its projection onto
+     * the cylinder does, so it meets the patch where the cylinder is */
     for (int k = 0; k < nn; k++) {
         if (cand[k] >= 0)
             continue;
-        w->folded++;
+        const struct mtri *rt = &g->t[-1 - cand[k]];
+        double x0[3];
+        memcpy(x0, p, sizeof x0);
+        if (rt->prim >= 0) {
+            double n[3];
+            const double s = mesh_cyl_s(&g->cyl[rt->prim], p, n);
+            for (int j = 0; j < 3; j++)
+                x0[j] = p[j] - s * n[j];
+            w->folded_cyl++;
+        } else {
+            w->folded++;
+        }
         int in = 0;
         for (int t = 0; t < g->nt && !in; t++) {
             const struct mtri *u = &g->t[t];
-            in = u->patch == -1 - cand[k] && vdot(u->m[0], p) <= u->eo[0] &&
-                 vdot(u->m[1], p) <= u->eo[1] && vdot(u->m[2], p) <= u->eo[2];
+            in = patch_root(g, t) == -1 - cand[k] &&
+                 vdot(u->m[0], x0) <= u->eo[0] &&
+                 vdot(u->m[1], x0) <= u->eo[1] && vdot(u->m[2], x0) <= u->eo[2];
         }
         w->outside += !in;
     }
@@ -336,6 +366,17 @@ static void check_chunks(struct dem *d)
     CHECK(skipped > runs / 8); /* 18 %: lids, rims and side */
 }
 
+/* Every medium of d walks from xb (its rebuild point) after a fresh
+ * rebuild, into *w. */
+static void walk_all(struct dem *d, const double *xb, struct walk_tally *w)
+{
+    memcpy(d->xj, xb, 3 * (size_t)d->n * sizeof *xb);
+    CHECK(dem_mesh_candidates(d) == MS_OK);
+    memset(w, 0, sizeof *w);
+    for (int i = 0; i < d->n; i++)
+        near_walk(d, i, &xb[3 * i], 120, d->skin / 40.0, w);
+}
+
 static void test_near_lists(void)
 {
     const double r = 2.5e-3, a = 0.026, hz = 0.026;
@@ -344,7 +385,7 @@ static void test_near_lists(void)
     if (!g)
         return;
 
-    enum { N = 48, STEPS = 120 };
+    enum { N = 48 };
     struct dem *d = calloc(1, sizeof *d);
     d->n = N;
     d->r = r;
@@ -359,10 +400,22 @@ static void test_near_lists(void)
     CHECK(dem_mesh_candidates(d) == MS_OK);
     check_chunks(d);
 
+    /* The side is one cylinder through the 4096 segments' vertices
+     * (core/dem/mesh_prim.c). First the near lists where a mesh has none
+     * (a CAD jar's fillets and the faces beside them): the cylinder
+     * forgotten, the side is 8192 smooth strips. */
+    CHECK(g->ncyl == 1);
+    CHECK(cyl_count(g) == 2 * 4096);
+    CHECK(g->ncyl == 1 && fabs(g->cyl[0].R - a) < 1e-12 &&
+          fabs(fabs(g->cyl[0].a[2]) - 1.0) < 1e-12 && g->cyl[0].sgn == 1.0);
+    printf("  the side: %d cylinder patch of R %.9f mm (%d triangles, "
+           "vertices within %.2g m)\n",
+           g->ncyl, g->ncyl ? 1e3 * g->cyl[0].R : 0.0, cyl_count(g),
+           g->ncyl ? g->cyl[0].res : 0.0);
+    for (int t = 0; t < g->nt; t++)
+        g->t[t].prim = -1;
     struct walk_tally w;
-    memset(&w, 0, sizeof w);
-    for (int i = 0; i < N; i++)
-        near_walk(d, i, &xb[3 * i], STEPS, d->skin / 40.0, &w);
+    walk_all(d, xb, &w);
     const long calls = w.calls;
     printf("  %ld steps: %ld triangles within r, %ld missing from the near "
            "list, %ld out of order; %ld refreshes; at the side wall the near "
@@ -396,6 +449,26 @@ static void test_near_lists(void)
     CHECK(w.unordered == 0);
     CHECK(w.refreshes > N && w.refreshes < calls); /* kept, and renewed */
     CHECK(4 * w.near_sum < 3 * w.cand_sum);
+
+    /* Then with the cylinder: the side's media list it once (or, out of
+     * its reach, not at all), with every triangle within r still in the
+     * list as itself or its patch, and the medium over the patch. */
+    CHECK(mesh_prim_build(g, &m, r) == 0);
+    struct walk_tally wc;
+    walk_all(d, xb, &wc);
+    printf("  with the cylinder: %ld triangles within r, %ld missing, %ld "
+           "out of order; %ld cylinder and %ld plane patches listed, %ld with "
+           "the medium outside them; at the side wall the list holds %.2f "
+           "entries on average\n",
+           wc.hits, wc.missing, wc.unordered, wc.folded_cyl, wc.folded,
+           wc.outside, (double)wc.cand_sum / (wc.calls / 4));
+    CHECK(wc.hits > 1000);
+    CHECK(wc.missing == 0);
+    CHECK(wc.unordered == 0);
+    CHECK(wc.outside == 0);
+    CHECK(wc.relist_bad == 0);
+    CHECK(wc.folded_cyl > calls / 8);
+    CHECK(wc.cand_sum < wc.calls / 4); /* under one entry, from 32 */
 
     dem_free(d); /* the library's own: it frees every list the calls fill */
     mesh_grid_free(g);

@@ -38,6 +38,7 @@
 #include <string.h>
 
 #include "check.h"
+#include "mesh_fixture.h"
 #include "dem.h"
 #include "dem_int.h"
 #include "meshgrid.h"
@@ -52,46 +53,6 @@
 #define NFIL  32 /* fillet facets (a quarter turn) */
 
 static char msg[512];
-
-/* A resolved chamber holding mesh m (jar frame = file frame, metres). */
-static struct ms_chamber mesh_chamber(struct ms_mesh *m)
-{
-    struct ms_chamber c;
-    memset(&c, 0, sizeof c);
-    c.shape = MS_SHAPE_MESH;
-    c.mesh_scale = 1.0;
-    c.mesh_axis = 2;
-    c.mesh_contacts = MS_MESH_MERGED;
-    c.mesh = m;
-    return c;
-}
-
-/* The analytic cylinder (diameter, length in mm) as a mesh of `segments`
- * pieces per turn, core/dem/surface.c's triangulation. */
-static void cylinder_mesh(double dmm, double lmm, int segments,
-                          struct ms_mesh *m)
-{
-    struct ms_spec s;
-    CHECK(ms_spec_defaults(&s, "planetary", msg, sizeof msg) == MS_OK);
-    s.speed_rpm = 400;
-    s.media_diameter_mm = 5;
-    s.media_count = 1;
-    s.chamber.diameter_mm = dmm;
-    s.chamber.length_mm = lmm;
-    if (ms_spec_resolve(&s, msg, sizeof msg) != MS_OK)
-        fprintf(stderr, "  %s\n", msg);
-    CHECK(ms_spec_resolve(&s, msg, sizeof msg) == MS_OK);
-    struct ms_surface sf;
-    CHECK(ms_chamber_surface(&s, segments, &sf, msg, sizeof msg) == MS_OK);
-    double *soup = malloc(9 * (size_t)sf.nt * sizeof *soup);
-    for (int t = 0; t < sf.nt; t++)
-        for (int c = 0; c < 3; c++)
-            memcpy(&soup[9 * t + 3 * c], &sf.xyz[3 * sf.tri[3 * t + c]],
-                   3 * sizeof(double));
-    CHECK(ms_mesh_build(soup, sf.nt, m, msg, sizeof msg) == MS_OK);
-    free(soup);
-    ms_surface_free(&sf);
-}
 
 /* A prism: the closed polygon (x, y)[np] counter-clockwise, fanned from
  * its vertex 0 (which must see every other vertex), between z = -hz and
@@ -145,7 +106,7 @@ static struct seen run_one(struct ms_mesh *m, const struct chamber_geom *an,
     struct ms_chamber ch;
     struct mesh_grid *grid = NULL;
     if (m) {
-        ch = mesh_chamber(m);
+        ch = fixture_chamber(m);
         ms_err err;
         grid = mesh_grid_new(&ch, MESH_REACH * r, &err, msg, sizeof msg);
         CHECK(grid != NULL);
@@ -236,7 +197,7 @@ static void test_roll(void)
          * law: 34 in this setup) */
         const int flat = segs[i] == 64;
         struct ms_mesh m;
-        cylinder_mesh(50, 60, segs[i], &m);
+        fixture_cylinder(50, 60, segs[i], &m);
         /* the vertices are on the circle: start touching it there */
         s = run_one(&m, NULL, r, x0, v0, g, turn);
         char what[64];
@@ -250,7 +211,7 @@ static void test_roll(void)
 /* Smooth triangles of grid of mesh m for media of radius r. */
 static int smooth_count(struct ms_mesh *m, double r)
 {
-    struct ms_chamber ch = mesh_chamber(m);
+    struct ms_chamber ch = fixture_chamber(m);
     ms_err err;
     struct mesh_grid *grid =
         mesh_grid_new(&ch, MESH_REACH * r, &err, msg, sizeof msg);
@@ -276,7 +237,7 @@ static void test_smooth_rule(void)
         const double th = 2.0 * PI / n, w = 2.0 * a * sin(PI / n);
         const double r = 0.25 * w * th / MESH_SMOOTH_HOP; /* at threshold */
         struct ms_mesh m;
-        cylinder_mesh(50, 60, n, &m);
+        fixture_cylinder(50, 60, n, &m);
         int below = smooth_count(&m, 0.98 * r),
             above = smooth_count(&m, 1.02 * r);
         int five = smooth_count(&m, 0.0025), ten = smooth_count(&m, 0.005);
@@ -434,7 +395,7 @@ static struct mesh_grid *random_tet(unsigned long long *rs, double *size,
             memcpy(&soup[9 * f + 3 * c], v[face[f][c]], sizeof v[0]);
     if (ms_mesh_build(soup, 4, m, msg, sizeof msg) != MS_OK)
         return NULL;
-    struct ms_chamber ch = mesh_chamber(m);
+    struct ms_chamber ch = fixture_chamber(m);
     ms_err err;
     struct mesh_grid *g =
         mesh_grid_new(&ch, 0.25 * *size, &err, msg, sizeof msg);
@@ -494,8 +455,8 @@ static void test_smooth_eval(void)
     CHECK(w.lam < 16.0 && w.ns < 1e-12 && w.dq < 1e-12);
     CHECK(w.diff < 1e-11);
     struct ms_mesh m;
-    cylinder_mesh(52, 52, 4096, &m);
-    struct ms_chamber ch = mesh_chamber(&m);
+    fixture_cylinder(52, 52, 4096, &m);
+    struct ms_chamber ch = fixture_chamber(&m);
     ms_err err;
     const double r = 0.005;
     struct mesh_grid *g =
@@ -576,8 +537,8 @@ static void test_smooth_foot(void)
     for (int a = 0; a < 3; a++)
         for (int b = 0; b < 2; b++) {
             struct ms_mesh m;
-            cylinder_mesh(52, 52, segs[a], &m);
-            struct ms_chamber ch = mesh_chamber(&m);
+            fixture_cylinder(52, 52, segs[a], &m);
+            struct ms_chamber ch = fixture_chamber(&m);
             ms_err err;
             const double r = radii[b];
             struct mesh_grid *g =
