@@ -16,9 +16,13 @@
  *                         the table ends with its cost per particle-step
  *                         relative to the analytic cylinder (goal <= 1.3);
  *   cyl-300-m16           the same jar as a coarse 16-segment mesh.
- *   mesh-cyl-1024         cyl-300 in a 1024-segment mesh of its jar;
+ *   mesh-cyl-1024,        cyl-300 in a 1024- and a 4096-segment mesh of
+ *   mesh-cyl-4096         its jar;
  *   emax-10mm-1000,       10 mm media at 0.3 filling in the Emax jar at
- *   mesh-stadium-4096     1000 rpm, analytic and as a 4096-segment mesh;
+ *   mesh-stadium-64,      1000 rpm, analytic and as a 64-, 1024- and
+ *   mesh-stadium-1024,    4096-segment mesh: with cyl-300-m64 the six
+ *   mesh-stadium-4096     cost goals of issue 18 (5 and 10 mm media at 64,
+ *                         1024 and 4096 segments, <= 1.3);
  *   mesh-200k             cyl-300 in a jar of 197,136 triangles of one size
  *                         (cli/bench_mesh.c). Each mesh case prints its
  *                         cost per particle-step against its analytic
