@@ -58,19 +58,12 @@ static double seg_dist2(const double x[3], const double u[3], const double v[3])
 
 #define MAXPATCH 8 /* patches one medium's list can fold */
 
-/* The patch triangle t is in: a plane patch's number, a cylinder patch's
- * root (both the lowest triangle index of the patch), or -1. */
-static int patch_of(const struct mesh_grid *g, const struct mtri *t)
-{
-    return t->patch >= 0 ? t->patch : t->prim >= 0 ? g->cyl[t->prim].root : -1;
-}
-
 /* A patch met in fold_patches's list: its number, the verdict so far (0
  * open, 1 folds, -1 not, 2 out of reach), and for a cylinder patch the
  * point x0 of the cylinder nearest p and the most that point moves (mv). */
 struct fold {
     int id, ok;
-    double x0[3], mv;
+    double x0[3], mv, reach;
 };
 
 /* Open patch f of triangle t for p: a plane's x0 is t's. A cylinder's is
@@ -107,6 +100,7 @@ static void fold_open(const struct mesh_grid *g, const struct mtri *t,
     }
     f->mv = move * fmax(1.0, y->R / (rho - move));
     const double reach = sqrt(s * s + fmax(1.0, rho / y->R) * f->mv * f->mv);
+    f->reach = reach;
     if (!((reach + y->sag) * (1.0 + 1e-9) < cut)) {
         f->ok = -1;
         return;
@@ -135,8 +129,10 @@ static int fold_patches(const struct mesh_grid *g, const int *list, int n,
     int np = 0;
     const double far2 = cut * cut - move * move;
     for (int e = 0; e < n; e++) {
+        if (list[e] < 0)
+            continue; /* a cell's block listed as its patch */
         const struct mtri *t = &g->t[list[e]];
-        const int id = patch_of(g, t);
+        const int id = mtri_patch(g, t);
         if (id < 0)
             continue;
         int a = 0;
@@ -254,6 +250,97 @@ static int mesh_escaped(const struct mesh_grid *g, int c, const double p[3],
     return !mesh_grid_inside(g, p);
 }
 
+/* What a medium at p does with its cell c's block k (mesh_block.c): scan
+ * its triangles, skip them (none within the cut), list the patch, or drop
+ * it (out of reach, fold_open). *lb: a lower bound of p's distance to the
+ * block's triangles (its distance to the plane or cylinder less dev).
+ * Skipped: every triangle is farther than the cut, so the scan would list
+ * none and leave the nearest as it was. Listed or dropped only where p is
+ * on the inner side of the surface by more than dev, the patch would fold
+ * (the same reach as fold_patches asks: a plane's sqrt(s^2 + move^2), a
+ * cylinder's fold_open), and every point of the surface that the fold
+ * relies on (within that reach of p) is within the block's rho of the
+ * cell's centre, so over the patch and away from its border: the fold
+ * the scan would have found, without the scan. */
+enum { BLK_SCAN, BLK_SKIP, BLK_LIST, BLK_DROP };
+static int block_verdict(const struct mesh_grid *g, size_t c,
+                         const struct mesh_block *k, const double p[3],
+                         double r, double cut, double move, double *lb)
+{
+    const struct mtri *t = &g->t[k->root];
+    const double s = k->prim >= 0 ? mesh_cyl_s(&g->cyl[k->prim], p, NULL)
+                                  : vdot(t->n, p) - t->off;
+    *lb = fabs(s) - k->dev;
+    if (*lb >= cut * (1.0 + 1e-9))
+        return BLK_SKIP;
+    if (!(s < -k->dev))
+        return BLK_SCAN; /* on or beyond the wall: its triangles say */
+    int v = BLK_LIST;
+    double reach;
+    if (k->prim >= 0) {
+        struct fold f;
+        fold_open(g, t, p, r, cut, move, &f);
+        if (f.ok < 0)
+            return BLK_SCAN;
+        v = f.ok == 2 ? BLK_DROP : BLK_LIST;
+        reach = f.ok == 2 ? -s : f.reach;
+    } else {
+        reach = sqrt(s * s + move * move);
+        if (!(reach * (1.0 + 1e-9) < cut))
+            return BLK_SCAN;
+    }
+    double cc[3], dc[3];
+    mesh_cell_centre(g, c, cc);
+    for (int j = 0; j < 3; j++)
+        dc[j] = p[j] - cc[j];
+    return (sqrt(vdot(dc, dc)) + reach) * (1.0 + 1e-9) <= k->rho ? v : BLK_SCAN;
+}
+
+/* One medium's scan of its cell's list: the cell, the medium, its cut,
+ * the chunk boxes (NULL: none) with far2 the squared cut, the nearest. */
+struct scan {
+    const struct mesh_grid *g;
+    int c;
+    const double *p;
+    double cut;
+    const float *cb;
+    double far2;
+    struct nearest *nb;
+};
+
+/* The triangles of entries [from, to) of the cell's list within the cut
+ * of p, appended to d's list from *nm with their distances; a run of the
+ * list whose chunk box is beyond the cut is skipped (every triangle of it
+ * is: meshgrid.h, and cand_within would reject it, leaving nb). */
+static ms_err scan_range(struct dem *d, const struct scan *sc, int from, int to,
+                         long *nm)
+{
+    const struct mesh_grid *g = sc->g;
+    const int b0 = g->cstart[sc->c];
+    for (int b = from; b < to;) {
+        const int j = (b - b0) / MESH_CHUNK;
+        const int ce = b0 + (j + 1) * MESH_CHUNK;
+        const int be = ce < to ? ce : to;
+        if (sc->cb &&
+            mesh_chunk_dist2(&sc->cb[6 * (size_t)(g->cchunk[sc->c] + j)],
+                             sc->p) > sc->far2) {
+            b = be;
+            continue;
+        }
+        for (int e = b; e < be; e++) {
+            double e2;
+            if (!cand_within(&g->t[g->clist[e]], sc->p, sc->cut, sc->nb, &e2))
+                continue;
+            if (mlist_room(d, *nm) != MS_OK)
+                return MS_ENOMEM;
+            d->mlb[*nm] = sqrt(e2); /* its distance (dem_mesh_near.c) */
+            d->mlist[(*nm)++] = g->clist[e];
+        }
+        b = be;
+    }
+    return MS_OK;
+}
+
 ms_err dem_mesh_candidates(struct dem *d)
 {
     const struct mesh_grid *g = d->p.geom.mesh;
@@ -281,25 +368,34 @@ ms_err dem_mesh_candidates(struct dem *d)
         }
         const long m0 = nm;
         struct nearest nb = {cut * cut, 0.0, 0};
-        const int e1 = g->cstart[c + 1];
-        for (int b = g->cstart[c], j = cb ? g->cchunk[c] : 0; b < e1;
-             b += MESH_CHUNK, j++) {
-            /* a run whose box is beyond the cut: every triangle of it is
-             * (meshgrid.h), and cand_within would reject it, leaving nb */
-            if (cb && mesh_chunk_dist2(&cb[6 * (size_t)j], p) > far2)
-                continue;
-            const int be = b + MESH_CHUNK < e1 ? b + MESH_CHUNK : e1;
-            for (int e = b; e < be; e++) {
-                double e2;
-                if (!cand_within(&g->t[g->clist[e]], p, cut, &nb, &e2))
-                    continue;
+        const int e0 = g->cstart[c], e1 = g->cstart[c + 1];
+        const int kb = g->cblk ? g->cblk[c] : -1;
+        const struct mesh_block *k = kb >= 0 ? &g->blk[kb] : NULL;
+        double lb = 0.0;
+        const int v =
+            k ? block_verdict(g, (size_t)c, k, p, d->r, cut, 0.5 * d->skin, &lb)
+              : BLK_SCAN;
+        struct scan sc = {g, c, p, cut, cb, far2, &nb};
+        if (v == BLK_SCAN) {
+            if (scan_range(d, &sc, e0, e1, &nm) != MS_OK)
+                return MS_ENOMEM;
+        } else {
+            if (scan_range(d, &sc, e0, k->b, &nm) != MS_OK)
+                return MS_ENOMEM;
+            if (v == BLK_LIST) {
                 if (mlist_room(d, nm) != MS_OK)
                     return MS_ENOMEM;
-                d->mlb[nm] = sqrt(e2); /* its distance (dem_mesh_near.c) */
-                d->mlist[nm++] = g->clist[e];
+                d->mlb[nm] = 0.0; /* a patch: measured at every refresh */
+                d->mlist[nm++] = -1 - k->root;
             }
+            if (scan_range(d, &sc, k->e, e1, &nm) != MS_OK)
+                return MS_ENOMEM;
         }
-        out |= !out && mesh_escaped(g, c, p, &nb, cut, d->r);
+        /* a listed or dropped block's triangles are at least lb from p,
+         * which is on their inner side (block_verdict): nearer than that
+         * the nearest measured says; else p is in */
+        if (!out && (v == BLK_SCAN || v == BLK_SKIP || nb.d2 < lb * lb))
+            out = mesh_escaped(g, c, p, &nb, cut, d->r);
         /* a folding patch is listed once, as -1 - its number (the
          * root's index: a plane's or a cylinder's, by its prim), where its
          * first triangle was */
@@ -311,7 +407,8 @@ ms_err dem_mesh_candidates(struct dem *d)
         int done[MAXPATCH] = {0};
         long w = m0;
         for (long e = m0; e < nm; e++) {
-            const int tp = patch_of(g, &g->t[d->mlist[e]]);
+            const int tp =
+                d->mlist[e] < 0 ? -1 : mtri_patch(g, &g->t[d->mlist[e]]);
             int a = 0;
             while (a < nf && (tp < 0 || pid[a] != tp))
                 a++;

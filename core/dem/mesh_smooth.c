@@ -282,8 +282,10 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
     free(inc);
     free(vstate);
     free(vnflat);
-    /* mesh_patch.c and mesh_prim.c: both need smooth decided */
-    if (mesh_patch_build(g, m) != 0)
+    /* mesh_patch.c and mesh_prim.c: both need smooth decided; then the
+     * cells' blocks of their patches (mesh_block.c) */
+    if (mesh_patch_build(g, m) != 0 || mesh_prim_build(g, m, r) != 0)
         return -1;
-    return mesh_prim_build(g, m, r);
+    mesh_block_build(g);
+    return 0;
 }

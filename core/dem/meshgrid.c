@@ -45,6 +45,7 @@ void mesh_grid_free(struct mesh_grid *g)
     free(g->cbox);
     free(g->cside);
     free(g->cyl);
+    mesh_block_free(g);
     free(g);
 }
 
@@ -402,6 +403,15 @@ static void chunk_boxes(struct mesh_grid *g, size_t ncell)
         }
     }
     free(tb);
+}
+
+void mesh_grid_chunk_boxes(struct mesh_grid *g)
+{
+    free(g->cchunk);
+    free(g->cbox);
+    g->cchunk = NULL;
+    g->cbox = NULL;
+    chunk_boxes(g, (size_t)g->nc[0] * (size_t)g->nc[1] * (size_t)g->nc[2]);
 }
 
 /* Grids built since the process started (tests/core/test_prepare.c). */

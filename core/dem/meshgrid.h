@@ -192,6 +192,21 @@ static inline double mesh_chunk_dist2(const float *b, const double p[3])
     return d2;
 }
 
+/* A block of a cell's list (mesh_block.c): the entries clist[b .. e) of
+ * one plane or cylinder patch, none of them on the patch's border, and
+ * the patch covers the part of its plane or cylinder within rho of the
+ * cell's centre (so a medium in the cell whose fold needs no more than
+ * that folds without its triangles being measured: dem_mesh_candidates;
+ * rho < 0: not known to cover any, and a medium farther from the surface
+ * than its cut only skips them). dev bounds how far the flat triangles of
+ * the patch lie from that plane or cylinder. */
+struct mesh_block {
+    int b, e;
+    int prim; /* >= 0: the cylinder g->cyl[prim]; -1: a plane patch */
+    int root; /* the patch's number (its list entry is -1 - root) */
+    double rho, dev;
+};
+
 struct mesh_grid {
     int nt;
     struct mtri *t;
@@ -221,6 +236,11 @@ struct mesh_grid {
     double bulge_max;     /* largest t[].bulge (m; mesh_smooth_build) */
     struct mesh_cyl *cyl; /* the cylinder patches (mesh_prim.c) */
     int ncyl;
+    /* Each cell's block (mesh_block.c): cblk[c] indexes blk, -1 none.
+     * NULL: no blocks (per-triangle counting, or out of memory). */
+    int *cblk;
+    struct mesh_block *blk;
+    int nblk;
 };
 
 /* Jar-frame point of a file point v under chamber c (resolved). */
@@ -269,6 +289,30 @@ int mesh_patch_build(struct mesh_grid *g, const struct ms_mesh *m);
  */
 int mesh_prim_build(struct mesh_grid *g, const struct ms_mesh *m, double r);
 
+/*
+ * The blocks of grid g's cell lists (struct mesh_block; mesh_block.c),
+ * once its plane and cylinder patches are known: each cell's list is
+ * reordered so that a patch's entries are one run where its first was,
+ * and the chunk boxes are taken again. Out of memory: no block (the
+ * same triangles listed, only dearer to take).
+ */
+void mesh_block_build(struct mesh_grid *g);
+
+/* g's blocks forgotten (the lists stay as they are): before building
+ * them again once the patches changed (the tests forget the cylinders). */
+void mesh_block_free(struct mesh_grid *g);
+
+/* The chunk boxes of g's cell lists (struct mesh_grid's cchunk, cbox;
+ * meshgrid.c), taken again after the lists' order changed. */
+void mesh_grid_chunk_boxes(struct mesh_grid *g);
+
+/* The patch triangle t is in: a plane patch's number, a cylinder patch's
+ * root (both the lowest triangle index of the patch), or -1. */
+static inline int mtri_patch(const struct mesh_grid *g, const struct mtri *t)
+{
+    return t->patch >= 0 ? t->patch : t->prim >= 0 ? g->cyl[t->prim].root : -1;
+}
+
 /* The edges of a mesh (mesh_patch.c): vertex numbers lo < hi, the
  * triangle and its edge k (ab, bc, ca). */
 struct mesh_edge {
@@ -302,6 +346,16 @@ static inline int mesh_grid_cell(const struct mesh_grid *g, const double p[3])
         q[k] = (int)f;
     }
     return (q[2] * g->nc[1] + q[1]) * g->nc[0] + q[0];
+}
+
+/* Centre of cell c (jar frame). */
+static inline void mesh_cell_centre(const struct mesh_grid *g, size_t c,
+                                    double cc[3])
+{
+    const size_t nx = (size_t)g->nc[0], ny = (size_t)g->nc[1];
+    const size_t xyz[3] = {c % nx, c / nx % ny, c / (nx * ny)};
+    for (int k = 0; k < 3; k++)
+        cc[k] = g->glo[k] + ((double)xyz[k] + 0.5) * g->h;
 }
 
 /* Closest-point regions of a triangle. */

@@ -377,6 +377,58 @@ static void walk_all(struct dem *d, const double *xb, struct walk_tally *w)
         near_walk(d, i, &xb[3 * i], 120, d->skin / 40.0, w);
 }
 
+/* Blocks against none (core/dem/mesh_block.c): the candidates of d's
+ * media at xb moved by up to jump per axis, rounds times, with g's blocks
+ * and with them hidden, must be the same lists in the same order with
+ * the same escape verdict; *listed counts the media whose list holds
+ * their cell's block's patch, *skipped those beyond its reach. */
+static void block_lists(struct dem *d, const double *xb, double jump,
+                        int rounds, long *unlike, long *listed, long *skipped)
+{
+    struct mesh_grid *g = (struct mesh_grid *)d->p.geom.mesh;
+    const size_t n3 = 3 * (size_t)d->n;
+    int *keep = NULL;
+    for (int rd = 0; rd < rounds; rd++) {
+        for (size_t k = 0; k < n3; k++)
+            d->xj[k] = xb[k] + jump * (2.0 * uniform() - 1.0);
+        const ms_err e1 = dem_mesh_candidates(d);
+        const int n1 = d->mstart[d->n];
+        keep = realloc(keep, ((size_t)n1 + 1) * sizeof *keep);
+        memcpy(keep, d->mlist, (size_t)n1 * sizeof *keep);
+        int *starts = malloc(((size_t)d->n + 1) * sizeof *starts);
+        memcpy(starts, d->mstart, ((size_t)d->n + 1) * sizeof *starts);
+        for (int i = 0; i < d->n; i++) {
+            const int c = mesh_grid_cell(g, &d->xj[3 * i]);
+            const int b = c >= 0 && g->cblk ? g->cblk[c] : -1;
+            if (b < 0)
+                continue;
+            const struct mesh_block *k = &g->blk[b];
+            int has = 0;
+            for (int e = starts[i]; e < starts[i + 1]; e++)
+                has |= keep[e] == -1 - k->root;
+            *listed += has;
+            const struct mtri *t = &g->t[k->root];
+            const double *p = &d->xj[3 * i];
+            const double sd = k->prim >= 0
+                                  ? mesh_cyl_s(&g->cyl[k->prim], p, NULL)
+                                  : vdot(t->n, p) - t->off;
+            *skipped += fabs(sd) - k->dev >= d->mcut;
+        }
+        int *cblk = g->cblk;
+        g->cblk = NULL;
+        const ms_err e0 = dem_mesh_candidates(d);
+        g->cblk = cblk;
+        int same = e0 == e1 && d->mstart[d->n] == n1;
+        for (int i = 0; same && i <= d->n; i++)
+            same = d->mstart[i] == starts[i];
+        for (int e = 0; same && e < n1; e++)
+            same = d->mlist[e] == keep[e];
+        *unlike += !same;
+        free(starts);
+    }
+    free(keep);
+}
+
 static void test_near_lists(void)
 {
     const double r = 2.5e-3, a = 0.026, hz = 0.026;
@@ -412,8 +464,23 @@ static void test_near_lists(void)
            "vertices within %.2g m)\n",
            g->ncyl, g->ncyl ? 1e3 * g->cyl[0].R : 0.0, cyl_count(g),
            g->ncyl ? g->cyl[0].res : 0.0);
+    /* The cells' blocks (core/dem/mesh_block.c) change how the lists are
+     * taken, not what they hold: near the walls (up to 1.5 r off the
+     * starts) and in the cells beside them. */
+    CHECK(g->nblk > 0);
+    long unlike = 0, listed = 0, skipped = 0;
+    block_lists(d, xb, 1.5 * r, 200, &unlike, &listed, &skipped);
+    printf("  blocks: %d; 200 rounds of %d media, %ld lists unlike the scan's "
+           "(0 wanted), %ld media listing their cell's block, %ld beyond "
+           "its reach\n",
+           g->nblk, N, unlike, listed, skipped);
+    CHECK(unlike == 0);
+    CHECK(listed > 200 * N / 8);
+    CHECK(skipped > 200 * N / 20);
     for (int t = 0; t < g->nt; t++)
         g->t[t].prim = -1;
+    mesh_block_free(g); /* and the plane patches' alone */
+    mesh_block_build(g);
     struct walk_tally w;
     walk_all(d, xb, &w);
     const long calls = w.calls;
@@ -454,6 +521,8 @@ static void test_near_lists(void)
      * its reach, not at all), with every triangle within r still in the
      * list as itself or its patch, and the medium over the patch. */
     CHECK(mesh_prim_build(g, &m, r) == 0);
+    mesh_block_free(g);
+    mesh_block_build(g);
     struct walk_tally wc;
     walk_all(d, xb, &wc);
     printf("  with the cylinder: %ld triangles within r, %ld missing, %ld "

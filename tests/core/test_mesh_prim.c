@@ -226,9 +226,12 @@ static struct impact impact(struct ms_mesh *m, const struct chamber_geom *an,
     double e_star, g_star;
     dem_moduli(8e10, 0.3, &e_star, &g_star);
     struct mesh_grid *g = m ? grid_of(m, r, 0) : NULL;
-    if (g && forget)
+    if (g && forget) {
         for (int k = 0; k < g->nt; k++)
             g->t[k].prim = -1;
+        mesh_block_free(g); /* the blocks of the plane patches alone */
+        mesh_block_build(g);
+    }
     struct dem_params p = {
         .radius = r,
         .density = 7800.0,
