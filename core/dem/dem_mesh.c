@@ -16,6 +16,7 @@
  */
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "dem_wall.h"
 #include "meshgrid.h"
@@ -63,7 +64,7 @@ static double seg_dist2(const double x[3], const double u[3], const double v[3])
  * point x0 of the cylinder nearest p and the most that point moves (mv). */
 struct fold {
     int id, ok;
-    double x0[3], mv, reach;
+    double x0[3], mv;
 };
 
 /* Open patch f of triangle t for p: a plane's x0 is t's. A cylinder's is
@@ -100,7 +101,6 @@ static void fold_open(const struct mesh_grid *g, const struct mtri *t,
     }
     f->mv = move * fmax(1.0, y->R / (rho - move));
     const double reach = sqrt(s * s + fmax(1.0, rho / y->R) * f->mv * f->mv);
-    f->reach = reach;
     if (!((reach + y->sag) * (1.0 + 1e-9) < cut)) {
         f->ok = -1;
         return;
@@ -256,44 +256,50 @@ static int mesh_escaped(const struct mesh_grid *g, int c, const double p[3],
  * block's triangles (its distance to the plane or cylinder less dev).
  * Skipped: every triangle is farther than the cut, so the scan would list
  * none and leave the nearest as it was. Listed or dropped only where p is
- * on the inner side of the surface by more than dev, the patch would fold
- * (the same reach as fold_patches asks: a plane's sqrt(s^2 + move^2), a
- * cylinder's fold_open), and every point of the surface that the fold
- * relies on (within that reach of p) is within the block's rho of the
- * cell's centre, so over the patch and away from its border: the fold
- * the scan would have found, without the scan. */
+ * on the inner side of the surface by more than dev and the patch would
+ * fold (the reach fold_patches asks: a plane's sqrt(s^2 + move^2) below
+ * the cut, a cylinder's fold_open), or is out of reach; and where the
+ * point x0 of the surface nearest p, with every point of the surface
+ * within the most x0 moves (mv) of it, is within the block's rho of the
+ * cell's centre: so over the patch, and no border of it within mv of x0.
+ * That is the fold the scan would find, without the scan
+ * (tests/core/test_mesh_near.c compares the two). */
 enum { BLK_SCAN, BLK_SKIP, BLK_LIST, BLK_DROP };
 static int block_verdict(const struct mesh_grid *g, size_t c,
                          const struct mesh_block *k, const double p[3],
                          double r, double cut, double move, double *lb)
 {
     const struct mtri *t = &g->t[k->root];
-    const double s = k->prim >= 0 ? mesh_cyl_s(&g->cyl[k->prim], p, NULL)
-                                  : vdot(t->n, p) - t->off;
+    double n[3];
+    double s;
+    if (k->prim >= 0) {
+        s = mesh_cyl_s(&g->cyl[k->prim], p, n);
+    } else {
+        s = vdot(t->n, p) - t->off;
+        memcpy(n, t->n, sizeof n);
+    }
     *lb = fabs(s) - k->dev;
     if (*lb >= cut * (1.0 + 1e-9))
         return BLK_SKIP;
-    if (!(s < -k->dev))
+    if (!(s < -k->dev) || k->rho < 0.0)
         return BLK_SCAN; /* on or beyond the wall: its triangles say */
     int v = BLK_LIST;
-    double reach;
+    double mv = move;
     if (k->prim >= 0) {
         struct fold f;
         fold_open(g, t, p, r, cut, move, &f);
         if (f.ok < 0)
             return BLK_SCAN;
         v = f.ok == 2 ? BLK_DROP : BLK_LIST;
-        reach = f.ok == 2 ? -s : f.reach;
-    } else {
-        reach = sqrt(s * s + move * move);
-        if (!(reach * (1.0 + 1e-9) < cut))
-            return BLK_SCAN;
+        mv = f.ok == 2 ? 0.0 : f.mv;
+    } else if (!(sqrt(s * s + move * move) * (1.0 + 1e-9) < cut)) {
+        return BLK_SCAN;
     }
     double cc[3], dc[3];
     mesh_cell_centre(g, c, cc);
     for (int j = 0; j < 3; j++)
-        dc[j] = p[j] - cc[j];
-    return (sqrt(vdot(dc, dc)) + reach) * (1.0 + 1e-9) <= k->rho ? v : BLK_SCAN;
+        dc[j] = p[j] - s * n[j] - cc[j];
+    return (sqrt(vdot(dc, dc)) + mv) * (1.0 + 1e-9) <= k->rho ? v : BLK_SCAN;
 }
 
 /* One medium's scan of its cell's list: the cell, the medium, its cut,
