@@ -124,9 +124,14 @@ static double seg_dist2(const double x[3], const double u[3], const double v[3])
 static double border_d2(const struct mtri *t, const double cc[3], double b2)
 {
     const double *c[4] = {t->a, t->b, t->c, t->a};
-    for (int k = 0; k < 3; k++)
-        if (t->pedge >> k & 1)
+    for (int k = 0; k < 3; k++) {
+        if (!(t->pedge >> k & 1))
+            continue;
+        /* the edge lies in its edge plane: no nearer than that */
+        const double el = vdot(t->m[k], cc) - t->eo[k];
+        if (el * el < b2)
             b2 = fmin(b2, seg_dist2(cc, c[k], c[k + 1]));
+    }
     return b2;
 }
 
@@ -167,8 +172,12 @@ static int patch_near(const struct mesh_grid *g, const int *list, int n,
     for (int e = 0; e < n; e++) {
         if (tp[list[e]] != id)
             continue;
+        const struct mtri *t = &g->t[list[e]];
+        const double s = vdot(t->n, cc) - t->off; /* a lower bound */
+        if (s * s >= lim * lim)
+            continue;
         double q[3], d[3];
-        mtri_closest(&g->t[list[e]], cc, q);
+        mtri_closest(t, cc, q);
         for (int k = 0; k < 3; k++)
             d[k] = q[k] - cc[k];
         if (vdot(d, d) < lim * lim)

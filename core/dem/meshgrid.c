@@ -45,7 +45,8 @@ void mesh_grid_free(struct mesh_grid *g)
     free(g->cbox);
     free(g->cside);
     free(g->cyl);
-    mesh_block_free(g);
+    free(g->cblk); /* the blocks (mesh_block.c) */
+    free(g->blk);
     free(g);
 }
 
