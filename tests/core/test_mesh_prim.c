@@ -263,8 +263,8 @@ static struct impact impact(struct ms_mesh *m, const struct chamber_geom *an,
         for (int k = 0; !g && k < NSLOT; k++)
             act |= d->ws[k].active != 0;
         out.contact += act;
-        int cyl = 0;
-        for (int e = d->mstart[0]; g && e < d->mstart[1]; e++)
+        int cyl = 0; /* the analytic jar (no g) has no mesh lists */
+        for (int e = g ? d->mstart[0] : 0; g && e < d->mstart[1]; e++)
             cyl |= d->mlist[e] < 0 && g->t[-1 - d->mlist[e]].prim >= 0;
         out.on_cyl += act && cyl;
     }
