@@ -65,9 +65,10 @@ static inline void fixture_cylinder(double dmm, double lmm, int segments,
     s.media_count = 1;
     s.chamber.diameter_mm = dmm;
     s.chamber.length_mm = lmm;
-    if (ms_spec_resolve(&s, msg, sizeof msg) != MS_OK)
+    const ms_err err = ms_spec_resolve(&s, msg, sizeof msg);
+    if (err != MS_OK)
         fprintf(stderr, "  %s\n", msg);
-    CHECK(ms_spec_resolve(&s, msg, sizeof msg) == MS_OK);
+    CHECK(err == MS_OK);
     fixture_surface(&s, segments, 0, m);
 }
 
