@@ -9,7 +9,8 @@ stored once:
   chamber was prepared, server/api/job_output.c): the median of 5 such POSTs is under
   50 ms (without them each paid the first one's 1.2-1.9 s here);
 - while 4 threads post 8 jobs each naming the mesh, /healthz is probed
-  every 20 ms: the median of the probes is under 100 ms and none waits
+  every 20 ms (from before the first POST, and at least 3 times, since the
+  32 POSTs can end within one probe): the median of the probes is under 100 ms and none waits
   1 s (before, one unrelated /healthz waited 5.6 s). A median, so that one
   probe slowed by the shared 2-core machine does not fail the test; the
   max bound catches the old behaviour (HTTP threads held for seconds);
@@ -85,8 +86,7 @@ def run(f, millsimd):
         f.check(med < 0.05, "POSTs naming a cached mesh: median %.4f s < "
                 "50 ms" % med)
 
-        statuses, probes = [], []
-        stop = threading.Event()
+        statuses = []
 
         def poster(k):
             for i in range(8):
@@ -94,21 +94,14 @@ def run(f, millsimd):
                                      spec(1000 + 8 * k + i))
                 statuses.append(st)
 
-        def prober():
-            while not stop.is_set():
-                st, _, t = timed(d, "GET", "/healthz")
-                probes.append((st, t))
-                time.sleep(0.02)
-
-        pr = threading.Thread(target=prober)
-        pr.start()
-        ths = [threading.Thread(target=poster, args=(k,)) for k in range(4)]
-        for t in ths:
-            t.start()
-        for t in ths:
-            t.join()
-        stop.set()
-        pr.join()
+        def work():
+            ths = [threading.Thread(target=poster, args=(k,))
+                   for k in range(4)]
+            for t in ths:
+                t.start()
+            for t in ths:
+                t.join()
+        probes = probe_while(d, work, least=3)
         f.check(len(statuses) == 32 and all(s == 202 for s in statuses),
                 "32 concurrent job POSTs all 202: %s" % sorted(set(statuses)))
         times = [t for _, t in probes]
@@ -153,19 +146,29 @@ def no_fit(f, millsimd):
         d.stop()
 
 
-def probe_while(d, work):
-    """Run work() while /healthz is probed every 20 ms: its probes."""
+def probe_while(d, work, least=1):
+    """Run work() while /healthz is probed every 20 ms: its probes.
+
+    The work starts once the first probe has been sent, so at least one
+    probe overlaps it, and the probing goes on after the work until `least`
+    probes have been answered. The work can end within a probe's time: the
+    32 cached POSTs took under 60 ms in CI, and a count taken only while the
+    work ran came out 2.
+    """
     probes = []
     stop = threading.Event()
+    started = threading.Event()
 
     def prober():
-        while not stop.is_set():
+        while not (stop.is_set() and len(probes) >= least):
+            started.set()
             st, _, t = timed(d, "GET", "/healthz")
             probes.append((st, t))
             time.sleep(0.02)
 
     pr = threading.Thread(target=prober)
     pr.start()
+    started.wait()
     try:
         work()
     finally:
