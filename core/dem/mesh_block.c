@@ -206,8 +206,10 @@ static int gather(int *list, int n, const int *tp, int id, int *tmp)
 
 void mesh_block_build(struct mesh_grid *g)
 {
-    if (g->per_triangle || g->nt == 0)
+    if (g->per_triangle || g->nt == 0) {
+        mesh_grid_chunk_boxes(g);
         return;
+    }
     const size_t ncell = (size_t)g->nc[0] * (size_t)g->nc[1] * (size_t)g->nc[2];
     int maxn = 0;
     for (size_t c = 0; c < ncell; c++)
@@ -219,7 +221,7 @@ void mesh_block_build(struct mesh_grid *g)
     double *cdev = malloc((size_t)(g->ncyl > 0 ? g->ncyl : 1) * sizeof *cdev);
     int *tmp = malloc((size_t)(maxn > 0 ? maxn : 1) * sizeof *tmp);
     int *cblk = malloc(ncell * sizeof *cblk);
-    int nblk = 0, cap = 0, changed = 0;
+    int nblk = 0, cap = 0;
     struct mesh_block *blk = NULL;
     if (!tp || !bd || !pdev || !cdev || !tmp || !cblk)
         goto out;
@@ -266,7 +268,6 @@ void mesh_block_build(struct mesh_grid *g)
             blk = nb;
         }
         const int f = gather(list, n, tp, id, tmp);
-        changed = 1;
         blk[nblk] = (struct mesh_block){.b = g->cstart[c] + f,
                                         .e = g->cstart[c] + f + cp.cnt[best],
                                         .prim = prim,
@@ -281,9 +282,9 @@ void mesh_block_build(struct mesh_grid *g)
     cblk = NULL;
     blk = NULL;
 out:
-    /* the chunk boxes bound runs of the lists as they are now */
-    if (changed)
-        mesh_grid_chunk_boxes(g);
+    /* the chunk boxes bound runs of the lists in their final order: taken
+     * once, here (mesh_grid_new leaves none) */
+    mesh_grid_chunk_boxes(g);
     free(tp);
     free(bd);
     free(pdev);

@@ -457,8 +457,7 @@ struct mesh_grid *mesh_grid_new(const struct ms_chamber *c, double reach,
     int rc = fill_lists(g, ncell, msg, msglen);
     if (rc == 0)
         rc = classify(g, ncell);
-    if (rc == 0)
-        chunk_boxes(g, ncell);
+    /* the chunk boxes wait for the lists' final order (mesh_block_build) */
     /* zero bits are a lock-free atomic_uchar's 0 (C11 7.17.2.1) */
     g->cside = calloc(ncell, sizeof *g->cside); /* NULL: no memo */
     g->far = 0.5 * sqrt(3.0) * g->h * (1.0 + 1e-6);

@@ -221,7 +221,8 @@ struct mesh_grid {
      * MESH_CHUNK entries, run j (from cchunk[c]) with the box cbox[6 j ..
      * 6 j + 6) (lo, hi; floats rounded outward) holding every point of its
      * triangles within reach of the cell. NULL when the grid has more
-     * runs than MESH_CHUNK_MAX or memory ran out (then no run is skipped). */
+     * runs than MESH_CHUNK_MAX or memory ran out, and until
+     * mesh_block_build takes them (then no run is skipped). */
     int *cchunk;
     float *cbox;
     /* The side of a surface cell's far points (mesh_grid_inside_far):
@@ -292,9 +293,11 @@ int mesh_prim_build(struct mesh_grid *g, const struct ms_mesh *m, double r);
 /*
  * The blocks of grid g's cell lists (struct mesh_block; mesh_block.c),
  * once its plane and cylinder patches are known: each cell's list is
- * reordered so that a patch's entries are one run where its first was,
- * and the chunk boxes are taken again. Out of memory: no block (the
- * same triangles listed, only dearer to take).
+ * reordered so that a patch's entries are one run where its first was;
+ * then the chunk boxes are taken, once, on the lists' final order
+ * (mesh_grid_new leaves none; per-triangle contacts: no block, but the
+ * boxes). Out of memory: no block (the same triangles listed, only
+ * dearer to take).
  */
 void mesh_block_build(struct mesh_grid *g);
 
@@ -303,7 +306,7 @@ void mesh_block_build(struct mesh_grid *g);
 void mesh_block_free(struct mesh_grid *g);
 
 /* The chunk boxes of g's cell lists (struct mesh_grid's cchunk, cbox;
- * meshgrid.c), taken again after the lists' order changed. */
+ * meshgrid.c), taken (again) for the lists' present order. */
 void mesh_grid_chunk_boxes(struct mesh_grid *g);
 
 /* The patch triangle t is in: a plane patch's number, a cylinder patch's
