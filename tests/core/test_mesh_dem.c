@@ -26,6 +26,7 @@
 #include <string.h>
 
 #include "check.h"
+#include "mesh_fixture.h"
 #include "dem.h"
 #include "meshgrid.h"
 #include "millsim/dem/mesh.h"
@@ -43,17 +44,8 @@ static char msg[512];
 static void analytic_mesh(const struct ms_spec *s, int segments,
                           struct ms_mesh *m)
 {
-    struct ms_surface sf;
-    CHECK(ms_chamber_surface(s, segments, &sf, msg, sizeof msg) == MS_OK);
-    double *soup = malloc(9 * (size_t)sf.nt * sizeof *soup);
-    for (int t = 0; t < sf.nt; t++)
-        for (int c = 0; c < 3; c++)
-            memcpy(&soup[9 * t + 3 * c], &sf.xyz[3 * sf.tri[3 * t + c]],
-                   3 * sizeof(double));
-    CHECK(ms_mesh_build(soup, sf.nt, m, msg, sizeof msg) == MS_OK);
+    fixture_surface(s, segments, 0, m);
     snprintf(m->sha256, sizeof m->sha256, "%064d", segments);
-    free(soup);
-    ms_surface_free(&sf);
 }
 
 /* The spec of the same run on the mesh m (scale 1: the mesh is in m). */

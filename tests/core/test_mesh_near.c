@@ -34,6 +34,7 @@
 #include <string.h>
 
 #include "check.h"
+#include "mesh_fixture.h"
 #include "dem_int.h"
 #include "meshgrid.h"
 #include "millsim/dem/mesh.h"
@@ -158,16 +159,7 @@ static struct mesh_grid *cylinder_grid(struct ms_mesh *m, double r)
     s.chamber.diameter_mm = 52;
     s.chamber.length_mm = 52;
     CHECK(ms_spec_resolve(&s, msg, sizeof msg) == MS_OK);
-    struct ms_surface sf;
-    CHECK(ms_chamber_surface(&s, 4096, &sf, msg, sizeof msg) == MS_OK);
-    double *soup = malloc(9 * (size_t)sf.nt * sizeof *soup);
-    for (int t = 0; t < sf.nt; t++)
-        for (int c = 0; c < 3; c++)
-            memcpy(&soup[9 * t + 3 * c], &sf.xyz[3 * sf.tri[3 * t + c]],
-                   3 * sizeof(double));
-    CHECK(ms_mesh_build(soup, sf.nt, m, msg, sizeof msg) == MS_OK);
-    free(soup);
-    ms_surface_free(&sf);
+    fixture_surface(&s, 4096, 0, m);
     struct ms_chamber ch = s.chamber;
     ch.shape = MS_SHAPE_MESH;
     ch.mesh = m;
