@@ -1,10 +1,10 @@
 /*
  * meshgrid.c — the jar-frame mesh and its cell grid (core/dem/meshgrid.h):
- * transform, index, classify the empty cells, box the runs of each cell's
- * list (the chunk boxes the candidates' pass skips by), the signed gap that
- * placement uses and the inside test under it and under the escape check
- * (dem_mesh.c). Geometry only; the contact law is
- * the analytic walls' (dem_wall.h, used by dem_mesh_walls.c).
+ * transform, index (the cells' lists: mesh_list.c), classify the empty cells,
+ * box the runs of each cell's list (the chunk boxes the candidates' pass skips
+ * by), the signed gap that placement uses and the inside test under it and
+ * under the escape check (dem_mesh.c). Geometry only; the contact law is the
+ * analytic walls' (dem_wall.h, used by dem_mesh_walls.c).
  */
 #include "meshgrid.h"
 
@@ -14,9 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define MAX_CELLS   (4L * 1024 * 1024)  /* grid coarsened beyond this */
-#define MAX_ENTRIES (64L * 1024 * 1024) /* triangle listings in all cells */
-#define GAP_SLACK   1e-9 /* relative: a plane bound prunes only beyond it */
+#define MAX_CELLS (4L * 1024 * 1024) /* grid coarsened beyond this */
 #define CELL_FRACTION                                                          \
     0.5 /* cell side / reach: smaller cells list fewer                         \
            triangles each, at more memory */
@@ -99,185 +97,6 @@ static int load_triangles(struct mesh_grid *g, const struct ms_chamber *c)
     }
     for (int k = 0; k < 3; k++)
         g->half[k] = fmax(fabs(g->lo[k]), fabs(g->hi[k]));
-    return 0;
-}
-
-/* A lower bound of the distance from p to triangle t: sqrt(s^2 + e^2),
- * s the distance to the plane and e the largest distance outside an edge
- * line in the plane (the triangle lies behind each edge line, so the
- * point of the plane nearest p, p's foot, is e or more from it, and
- * Pythagoras adds the two; the larger of s and e alone, the bound this
- * replaced, left a lid fan's slivers round a medium all at the bound s).
- * *inside is set when p projects into the face (then the bound is the
- * distance). */
-static double tri_bound(const struct mtri *t, const double p[3], int *inside)
-{
-    double s = vdot(t->n, p) - t->off, em = 0.0;
-    int in = 1;
-    for (int k = 0; k < 3; k++) {
-        double e = vdot(t->m[k], p) - t->eo[k];
-        if (e > 0.0) {
-            in = 0;
-            em = e > em ? e : em;
-        }
-    }
-    *inside = in;
-    return in ? fabs(s) : sqrt(s * s + em * em);
-}
-
-/* Cell range [c0, c1] per axis covered by triangle i's box plus reach. */
-static void tri_cells(const struct mesh_grid *g, int i, int c0[3], int c1[3])
-{
-    const struct mtri *t = &g->t[i];
-    for (int k = 0; k < 3; k++) {
-        double lo = fmin(t->a[k], fmin(t->b[k], t->c[k])) - g->reach;
-        double hi = fmax(t->a[k], fmax(t->b[k], t->c[k])) + g->reach;
-        c0[k] = (int)floor((lo - g->glo[k]) / g->h);
-        c1[k] = (int)floor((hi - g->glo[k]) / g->h);
-        if (c0[k] < 0)
-            c0[k] = 0;
-        if (c1[k] >= g->nc[k])
-            c1[k] = g->nc[k] - 1;
-    }
-}
-
-/* Does triangle i come within reach of some point of cell (x, y, z)? A
- * conservative test: within reach plus the cell's half diagonal of the
- * cell's centre. Long thin triangles (a lid's fan) are so listed only
- * where they are, not over their whole bounding box. */
-static int tri_near_cell(const struct mesh_grid *g, int i, int x, int y, int z)
-{
-    const double c[3] = {g->glo[0] + (x + 0.5) * g->h,
-                         g->glo[1] + (y + 0.5) * g->h,
-                         g->glo[2] + (z + 0.5) * g->h};
-    const struct mtri *t = &g->t[i];
-    double lim = g->reach + 0.8660254037844387 * g->h; /* sqrt(3)/2 */
-    /* The bound decides most cells without the closest point: beyond lim
-     * (most cells of a long triangle's box), or over the face well within
-     * it. The slack leaves the close calls to the closest point, so the
-     * lists are the ones it alone makes. */
-    int in;
-    double lb = tri_bound(t, c, &in);
-    if (lb > lim * (1.0 + GAP_SLACK))
-        return 0;
-    if (in && lb < lim * (1.0 - GAP_SLACK))
-        return 1;
-    double q[3], d[3];
-    mtri_closest(t, c, q);
-    for (int k = 0; k < 3; k++)
-        d[k] = q[k] - c[k];
-    return vdot(d, d) <= lim * lim;
-}
-
-/* The count pass's record of its entries, so the fill need not test the
- * cells again: cell[tstart[i] .. tstart[i + 1]) are triangle i's cells,
- * in the order the pass found them. Kept only up to REC_MAX entries (a
- * bigger grid is filled by a second pass, as before: the same lists). */
-#define REC_MAX (16L * 1024 * 1024)
-struct list_rec {
-    int *cell;
-    long n, cap;
-    long *tstart; /* nt + 1 */
-    int ok;
-};
-
-/* Append cell c to rec; on failure or beyond REC_MAX stop recording. */
-static void rec_add(struct list_rec *rec, int c)
-{
-    if (!rec->ok)
-        return;
-    if (rec->n == rec->cap) {
-        long cap = rec->cap ? 2 * rec->cap : 65536;
-        int *nc = cap <= REC_MAX ? realloc(rec->cell, (size_t)cap * sizeof *nc)
-                                 : NULL;
-        if (!nc) {
-            rec->ok = 0;
-            return;
-        }
-        rec->cell = nc;
-        rec->cap = cap;
-    }
-    rec->cell[rec->n++] = c;
-}
-
-/* Count (fill = 0, recording into rec if not NULL), then fill, the CSR
- * lists: the same cells both times. */
-static long list_pass(struct mesh_grid *g, int *cur, int fill,
-                      struct list_rec *rec)
-{
-    long total = 0;
-    for (int i = 0; i < g->nt; i++) {
-        if (rec && rec->ok)
-            rec->tstart[i] = rec->n;
-        int c0[3], c1[3];
-        tri_cells(g, i, c0, c1);
-        for (int z = c0[2]; z <= c1[2]; z++)
-            for (int y = c0[1]; y <= c1[1]; y++)
-                for (int x = c0[0]; x <= c1[0]; x++) {
-                    if (!tri_near_cell(g, i, x, y, z))
-                        continue;
-                    int c = (z * g->nc[1] + y) * g->nc[0] + x;
-                    if (fill) {
-                        g->clist[cur[c]++] = i;
-                    } else {
-                        g->cstart[c + 1]++;
-                        if (rec)
-                            rec_add(rec, c);
-                    }
-                    if (++total > MAX_ENTRIES)
-                        return -1;
-                }
-    }
-    if (rec && rec->ok)
-        rec->tstart[g->nt] = rec->n;
-    return total;
-}
-
-static int fill_lists(struct mesh_grid *g, size_t ncell, char *msg,
-                      size_t msglen)
-{
-    g->cstart = calloc(ncell + 1, sizeof *g->cstart);
-    if (!g->cstart)
-        return -1;
-    struct list_rec rec = {NULL, 0, 0, NULL, 1};
-    rec.tstart = malloc(((size_t)g->nt + 1) * sizeof *rec.tstart);
-    rec.ok = rec.tstart != NULL;
-    long total = list_pass(g, NULL, 0, &rec);
-    if (total < 0 || !rec.ok) {
-        free(rec.cell);
-        free(rec.tstart);
-        rec.cell = NULL;
-        rec.tstart = NULL;
-    }
-    if (total < 0) {
-        snprintf(msg, msglen,
-                 "chamber.mesh: indexing the mesh needs more than %ld "
-                 "cell entries (a fine mesh over a large jar for small "
-                 "media); use fewer triangles",
-                 (long)MAX_ENTRIES);
-        return -2;
-    }
-    for (size_t c = 0; c < ncell; c++)
-        g->cstart[c + 1] += g->cstart[c];
-    g->clist = malloc(((size_t)total + 1) * sizeof *g->clist);
-    int *cur = malloc(ncell * sizeof *cur);
-    if (!g->clist || !cur) {
-        free(cur);
-        free(rec.cell);
-        free(rec.tstart);
-        return -1;
-    }
-    memcpy(cur, g->cstart, ncell * sizeof *cur);
-    if (rec.tstart) { /* the count pass's cells, in its order */
-        for (int i = 0; i < g->nt; i++)
-            for (long e = rec.tstart[i]; e < rec.tstart[i + 1]; e++)
-                g->clist[cur[rec.cell[e]]++] = i;
-    } else {
-        list_pass(g, cur, 1, NULL);
-    }
-    free(cur);
-    free(rec.cell);
-    free(rec.tstart);
     return 0;
 }
 
@@ -454,7 +273,7 @@ struct mesh_grid *mesh_grid_new(const struct ms_chamber *c, double reach,
         g->glo[k] = g->lo[k] - reach - 2.0 * h;
         ncell *= (size_t)g->nc[k];
     }
-    int rc = fill_lists(g, ncell, msg, msglen);
+    int rc = mesh_list_fill(g, ncell, msg, msglen);
     if (rc == 0)
         rc = classify(g, ncell);
     /* the chunk boxes wait for the lists' final order (mesh_block_build) */
@@ -602,8 +421,8 @@ double mesh_grid_gap(const struct mesh_grid *g, const double p[3])
     int face = 0, in;
     for (int e = g->cstart[c]; e < g->cstart[c + 1]; e++) {
         const struct mtri *t = &g->t[g->clist[e]];
-        double lb = tri_bound(t, p, &in);
-        if (lb * lb > d2 * (1.0 + GAP_SLACK))
+        double lb = mesh_tri_bound(t, p, &in);
+        if (lb * lb > d2 * (1.0 + MESH_GAP_SLACK))
             continue;
         double s = vdot(t->n, p) - t->off;
         double q[3], dx[3];

@@ -247,6 +247,42 @@ struct mesh_grid {
 /* Jar-frame point of a file point v under chamber c (resolved). */
 void mesh_to_jar(const struct ms_chamber *c, const double v[3], double o[3]);
 
+/* Relative slack where a distance bound meets a test's limit: a bound
+ * prunes only beyond it, so rounding never decides (meshgrid.c,
+ * mesh_list.c). */
+#define MESH_GAP_SLACK 1e-9
+
+/* A lower bound of the distance from p to triangle t: sqrt(s^2 + e^2),
+ * s the distance to the plane and e the largest distance outside an edge
+ * line in the plane (the triangle lies behind each edge line, so the
+ * point of the plane nearest p, p's foot, is e or more from it, and
+ * Pythagoras adds the two; the larger of s and e alone, the bound this
+ * replaced, left a lid fan's slivers round a medium all at the bound s).
+ * *inside is set when p projects into the face (then the bound is the
+ * distance). */
+static inline double mesh_tri_bound(const struct mtri *t, const double p[3],
+                                    int *inside)
+{
+    double s = vdot(t->n, p) - t->off, em = 0.0;
+    int in = 1;
+    for (int k = 0; k < 3; k++) {
+        double e = vdot(t->m[k], p) - t->eo[k];
+        if (e > 0.0) {
+            in = 0;
+            em = e > em ? e : em;
+        }
+    }
+    *inside = in;
+    return in ? fabs(s) : sqrt(s * s + em * em);
+}
+
+/*
+ * The cell lists of grid g (cstart, clist; mesh_list.c) for its ncell
+ * cells, its triangles, reach and cells set. 0; -1 out of memory; -2 with
+ * msg when they would need more than its limit of entries.
+ */
+int mesh_list_fill(struct mesh_grid *g, size_t ncell, char *msg, size_t msglen);
+
 /*
  * The grid of the mesh of a resolved chamber c for spheres of radius up
  * to reach (m). NULL with msg on failure (out of memory, or a grid beyond
@@ -570,7 +606,7 @@ static inline int mtri_smooth_foot(const struct mtri *t, const double p[3],
 
 /* The lower bounds of the distance from p to triangle t: the plane, then
  * the three edge planes, then the two together (s^2 + e^2, Pythagoras:
- * meshgrid.c tri_bound; with a slack far above rounding, so it drops only
+ * mesh_tri_bound; with a slack far above rounding, so it drops only
  * what the closest point would). 0 when t lies farther than dist; else 1
  * with *s the signed plane distance. */
 static inline int mtri_bounds_pass(const struct mtri *t, const double p[3],

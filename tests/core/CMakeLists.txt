@@ -13,7 +13,7 @@ foreach(t test_contact test_energy test_spec test_mill test_paths test_quality
 endforeach()
 # The mesh tests read meshes through millsim_io (docs/meshes.md).
 foreach(t test_mesh test_mesh_dem test_mesh_near test_prepare test_mesh_refine
-          test_mesh_prim)
+          test_mesh_prim test_mesh_grid)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.c)
     add_executable(${t} ${t}.c)
     target_include_directories(${t} PRIVATE ${MS_CORE_PRIVATE_INCLUDES})
