@@ -414,7 +414,7 @@ double mesh_grid_gap(const struct mesh_grid *g, const double p[3])
         return -g->reach;
     if (g->cls[c] != CELL_SURF)
         return g->cls[c] == CELL_IN ? g->reach : -g->reach;
-    /* The nearest triangle: a triangle whose lower bound (tri_bound)
+    /* The nearest triangle: a triangle whose lower bound (mesh_tri_bound)
      * exceeds the nearest distance so far cannot be nearer and is not
      * measured (the slack: rounding cannot drop the nearest). */
     double d2 = g->reach * g->reach, s_best = 0.0;
