@@ -111,25 +111,58 @@ static void vertex_normal(const struct mesh_grid *g, const struct mtri *t,
         out[j] = l > 0.0 ? sum[j] / l : t->n[j];
 }
 
-/* The triangles round a vertex (incidences inc[lo .. hi)) all in one
- * plane: their normals within half smooth_pair's "no bend" of the first
- * one's, so within it of each other (sines add). Then every one of them
- * passes vertex_normal's tests for every other, the sums are the same for
- * each, and the normal is computed once into out (1: the fan's centre of a
- * lid of k slivers costs k, not k^2 for each of the two passes); else 2,
- * each triangle computes its own. */
-static unsigned char vertex_flat(const struct mesh_grid *g, const int *inc,
-                                 int lo, int hi, double cmerge, double hop,
-                                 double out[3])
+/* Do the triangles round a vertex (incidences inc[lo .. hi)) pass
+ * vertex_normal's two tests for every pair of them? A sufficient test, k
+ * angles instead of k^2 pairs: with theta the largest angle between the
+ * first one's normal and another's, every pair's normals are within 2
+ * theta (the angle between unit vectors is a metric), and the width w of
+ * smooth_pair is the extent of a triangle from its corner along a
+ * direction, at most its longest edge from that corner, L. Taken with a
+ * factor 2 of margin each, far above rounding: 2 theta below half the
+ * merge angle (so the normals' dot is above cmerge), and the hop w (2
+ * theta) / 4 below hop / 2. */
+static int vertex_smooth_all(const struct mesh_grid *g, const int *inc, int lo,
+                             int hi, double hop)
 {
     const struct mtri *f = &g->t[inc[lo] / 3];
-    for (int e = lo + 1; e < hi; e++) {
+    double theta = 0.0, L = 0.0;
+    for (int e = lo; e < hi; e++) {
+        const struct mtri *u = &g->t[inc[e] / 3];
+        double c[3];
+        vcross(f->n, u->n, c);
+        theta = fmax(theta, atan2(sqrt(vdot(c, c)), vdot(f->n, u->n)));
+        L = fmax(L, extent_along(u, inc[e] % 3, NULL));
+    }
+    return 2.0 * theta < 0.5 * (MESH_MERGE_DEG * MS_PI / 180.0) &&
+           0.25 * L * 2.0 * theta < 0.5 * hop;
+}
+
+/* The triangles round a vertex (incidences inc[lo .. hi)) all in one
+ * plane (their normals within half smooth_pair's "no bend" of the first
+ * one's, so within it of each other: sines add), or all smooth with each
+ * other (vertex_smooth_all). Then every one of them passes
+ * vertex_normal's tests for every other, so each takes the same
+ * triangles, in the incidences' order, with the same weights (an angle,
+ * and the extent towards the unweighted mean, which is then the same
+ * too): the sums are the same bit for bit, and the normal is computed once
+ * into out (1: a lid's fan of k slivers, or a fine jar's side vertex,
+ * costs k, not k^2 for each of the two passes); else 2, each triangle
+ * computes its own. */
+static unsigned char vertex_shared(const struct mesh_grid *g, const int *inc,
+                                   int lo, int hi, double cmerge, double hop,
+                                   double out[3])
+{
+    const struct mtri *f = &g->t[inc[lo] / 3];
+    int flat = 1;
+    for (int e = lo + 1; e < hi && flat; e++) {
         const struct mtri *u = &g->t[inc[e] / 3];
         double c[3];
         vcross(f->n, u->n, c);
         if (vdot(f->n, u->n) <= 0.0 || vdot(c, c) >= 0.16e-24)
-            return 2;
+            flat = 0;
     }
+    if (!flat && !vertex_smooth_all(g, inc, lo, hi, hop))
+        return 2;
     double n0[3];
     vertex_normal(g, f, inc[lo] % 3, inc, lo, hi, cmerge, hop, NULL, n0);
     vertex_normal(g, f, inc[lo] % 3, inc, lo, hi, cmerge, hop, n0, out);
@@ -240,9 +273,9 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
                 continue;
             }
             if (!vstate[v])
-                vstate[v] = vertex_flat(g, inc, start[v], start[v + 1], cmerge,
-                                        hop, &vnflat[3 * v]);
-            if (vstate[v] == 1) { /* one plane round v: the same for all */
+                vstate[v] = vertex_shared(g, inc, start[v], start[v + 1],
+                                          cmerge, hop, &vnflat[3 * v]);
+            if (vstate[v] == 1) { /* one normal round v: the same for all */
                 for (int j = 0; j < 3; j++)
                     t->vn[k][j] = vnflat[3 * v + j];
             } else {
