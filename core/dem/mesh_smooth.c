@@ -14,6 +14,7 @@
 
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 /* Corner k's angle of triangle t (radians). */
 static double corner_angle(const struct mtri *t, int k)
@@ -237,18 +238,18 @@ double mesh_smooth_lip(const struct mtri *t)
  * MESH_SMOOTH_HOP r (smooth_pair), and the inward bulge and the sag
  * (smooth_bounds), and the foot point's contraction (mesh_smooth_lip).
  */
-int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
+/* The incidences of m's vertices (nt triangles): inc[start[v] ..
+ * start[v + 1]) are vertex v's, each triangle * 3 + corner, in triangle
+ * order. 0, or -1 out of memory (nothing to free). */
+static int incidences(const struct ms_mesh *m, int nt, int **start_out,
+                      int **inc_out)
 {
-    const int nv = m->nv, nt = g->nt;
+    const int nv = m->nv;
     int *start = calloc((size_t)nv + 1, sizeof *start);
     int *inc = malloc(3 * (size_t)nt * sizeof *inc);
-    unsigned char *vstate = calloc((size_t)nv, 1);
-    double *vnflat = malloc(3 * (size_t)nv * sizeof *vnflat);
-    if (!start || !inc || !vstate || !vnflat) {
+    if (!start || !inc) {
         free(start);
         free(inc);
-        free(vstate);
-        free(vnflat);
         return -1;
     }
     for (int i = 0; i < 3 * nt; i++)
@@ -260,11 +261,76 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
     for (int v = nv; v > 0; v--)
         start[v] = start[v - 1];
     start[0] = 0;
+    *start_out = start;
+    *inc_out = inc;
+    return 0;
+}
+
+/* Is some corner normal vn[k] of a triangle of normal n bent from it (a
+ * sine above 1e-9)? If not, all three become n exactly (a flat
+ * triangle). */
+static int corners_bent(const double n[3], double (*vn)[3])
+{
+    double sine = 0.0;
+    for (int k = 0; k < 3; k++) {
+        double cr[3];
+        vcross(vn[k], n, cr);
+        sine = fmax(sine, sqrt(vdot(cr, cr)));
+    }
+    if (sine > 1e-9)
+        return 1;
+    for (int k = 0; k < 3; k++)
+        for (int j = 0; j < 3; j++)
+            vn[k][j] = n[j];
+    return 0;
+}
+
+int mesh_smooth_corners(const struct mesh_grid *g, const struct ms_mesh *m,
+                        double r, double *vn)
+{
+    int *start, *inc;
+    if (incidences(m, g->nt, &start, &inc) != 0)
+        return -1;
+    const double cmerge = cos(MESH_MERGE_DEG * MS_PI / 180.0);
+    const double hop = MESH_SMOOTH_HOP * r;
+    for (int i = 0; i < g->nt; i++) {
+        const struct mtri *t = &g->t[i];
+        double tv[3][3];
+        for (int k = 0; k < 3; k++) {
+            const int v = m->tri[3 * i + k];
+            double n0[3];
+            vertex_normal(g, t, k, inc, start[v], start[v + 1], cmerge, hop,
+                          NULL, n0);
+            vertex_normal(g, t, k, inc, start[v], start[v + 1], cmerge, hop, n0,
+                          tv[k]);
+        }
+        corners_bent(t->n, tv);
+        memcpy(&vn[9 * (size_t)i], tv, sizeof tv);
+    }
+    free(start);
+    free(inc);
+    return 0;
+}
+
+int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
+{
+    const int nv = m->nv, nt = g->nt;
+    int *start, *inc;
+    if (incidences(m, nt, &start, &inc) != 0)
+        return -1;
+    unsigned char *vstate = calloc((size_t)nv, 1);
+    double *vnflat = malloc(3 * (size_t)nv * sizeof *vnflat);
+    if (!vstate || !vnflat) {
+        free(start);
+        free(inc);
+        free(vstate);
+        free(vnflat);
+        return -1;
+    }
     const double cmerge = cos(MESH_MERGE_DEG * MS_PI / 180.0);
     const double hop = MESH_SMOOTH_HOP * r;
     for (int i = 0; i < nt; i++) {
         struct mtri *t = &g->t[i];
-        double sine = 0.0;
         for (int k = 0; k < 3; k++) {
             const int v = m->tri[3 * i + k];
             if (g->per_triangle) { /* vertex_normal takes no neighbour */
@@ -272,9 +338,11 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
                     t->vn[k][j] = t->n[j];
                 continue;
             }
-            if (!vstate[v])
+            if (!vstate[v]) {
                 vstate[v] = vertex_shared(g, inc, start[v], start[v + 1],
                                           cmerge, hop, &vnflat[3 * v]);
+                g->vshared += vstate[v] == 1;
+            }
             if (vstate[v] == 1) { /* one normal round v: the same for all */
                 for (int j = 0; j < 3; j++)
                     t->vn[k][j] = vnflat[3 * v + j];
@@ -285,9 +353,6 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
                 vertex_normal(g, t, k, inc, start[v], start[v + 1], cmerge, hop,
                               n0, t->vn[k]);
             }
-            double cr[3];
-            vcross(t->vn[k], t->n, cr);
-            sine = fmax(sine, sqrt(vdot(cr, cr)));
         }
         double edge = 0.0;
         const double *c[4] = {t->a, t->b, t->c, t->a};
@@ -297,11 +362,7 @@ int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r)
                 d[j] = c[k + 1][j] - c[k][j];
             edge = fmax(edge, sqrt(vdot(d, d)));
         }
-        t->smooth = sine > 1e-9;
-        if (!t->smooth)
-            for (int k = 0; k < 3; k++)
-                for (int j = 0; j < 3; j++)
-                    t->vn[k][j] = t->n[j];
+        t->smooth = corners_bent(t->n, t->vn);
         t->bulge = t->sag = t->lip = 0.0;
         if (t->smooth) {
             smooth_bounds(t, edge, &t->bulge, &t->sag);

@@ -233,8 +233,10 @@ struct mesh_grid {
      * value. NULL: none kept (out of memory). */
     atomic_uchar *cside;
     double far;
-    int per_triangle;     /* MS_MESH_PER_TRIANGLE */
-    double bulge_max;     /* largest t[].bulge (m; mesh_smooth_build) */
+    int per_triangle; /* MS_MESH_PER_TRIANGLE */
+    double bulge_max; /* largest t[].bulge (m; mesh_smooth_build) */
+    int vshared; /* vertices whose corner normal is taken once (mesh_smooth.c)
+                  */
     struct mesh_cyl *cyl; /* the cylinder patches (mesh_prim.c) */
     int ncyl;
     /* Each cell's block (mesh_block.c): cblk[c] indexes blk, -1 none.
@@ -300,6 +302,16 @@ void mesh_grid_free(struct mesh_grid *g); /* NULL-safe */
  * but for some corner normals: free it).
  */
 int mesh_smooth_build(struct mesh_grid *g, const struct ms_mesh *m, double r);
+
+/*
+ * Every corner normal of grid g (mesh m, media radius r) as its corner
+ * alone computes it, with none shared between the corners of a vertex:
+ * vn[9 i + 3 k ..] is triangle i's corner k (not per-triangle counting).
+ * The reference mesh_smooth_build's shared normals equal bit for bit
+ * (tests/core/test_mesh_refine.c). 0, or -1 out of memory.
+ */
+int mesh_smooth_corners(const struct mesh_grid *g, const struct ms_mesh *m,
+                        double r, double *vn);
 
 /*
  * A Lipschitz constant (1/m) over smooth triangle t (its vn, n and ih

@@ -22,6 +22,10 @@ foreach(t test_mesh test_mesh_dem test_mesh_near test_prepare test_mesh_refine
     set_tests_properties(core.${t} PROPERTIES LABELS core TIMEOUT 600)
   endif()
 endforeach()
+# test_mesh_refine checks the shared corner normals on the bench's evenly
+# tessellated jar (cli/bench_mesh.c), the kind of mesh they are for.
+target_sources(test_mesh_refine PRIVATE ${PROJECT_SOURCE_DIR}/cli/bench_mesh.c)
+target_include_directories(test_mesh_refine PRIVATE ${PROJECT_SOURCE_DIR}/cli)
 set_tests_properties(core.test_mesh_dem PROPERTIES RUN_SERIAL TRUE)
 # Refined mesh jars against the analytic ones (docs/meshes.md#refinement):
 # ~2 CPU-minutes in Release, so not in the sanitizer builds (3x slower;

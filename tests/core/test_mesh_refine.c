@@ -16,6 +16,9 @@
  *   L-shaped jar) head on is one event, and so is one sliding over it;
  * - a ball sliding on a flat floor onto a fillet (radius 4 mm in NFIL
  *   facets) and up it is one event;
+ * - the corner normals that mesh_smooth_build computes once per vertex
+ *   (vertex_shared) are bit for bit each corner's own
+ *   (mesh_smooth_corners), on a fine cylinder, the stadium and the fillet;
  * - the smooth surface's evaluation (meshgrid.h: mtri_smooth_at, the
  *   barycentric coordinates from the edge lines and one reciprocal for the
  *   normal) is the textbook formula's (Gram-matrix barycentric
@@ -37,6 +40,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "bench_mesh.h"
 #include "check.h"
 #include "mesh_fixture.h"
 #include "dem.h"
@@ -608,7 +612,7 @@ static void test_edge(void)
  * of radius 4 mm in NFIL facets; a ball of 5 mm slides along the floor at
  * 0.12 m/s under gravity onto the fillet, up it (not high enough to reach
  * the wall: its centre would have to rise 1.5 mm) and back. */
-static void test_fillet(void)
+static void fillet_box(struct ms_mesh *m)
 {
     const double rf = 0.004;
     double xy[40][2];
@@ -623,8 +627,13 @@ static void test_fillet(void)
         np++;
     }
     /* fan from (0.04, 0): it sees every other vertex */
+    prism_mesh((const double(*)[2])xy, np, 0.02, m);
+}
+
+static void test_fillet(void)
+{
     struct ms_mesh m;
-    prism_mesh((const double(*)[2])xy, np, 0.02, &m);
+    fillet_box(&m);
     const double r = 0.0025;
     double x0[3] = {0.008, r, 0}, v0[3] = {-0.12, 0, 0}, g[3] = {0, -9.81, 0};
     struct seen s = run_one(&m, NULL, r, x0, v0, g, 0.1);
@@ -633,8 +642,76 @@ static void test_fillet(void)
     ms_mesh_free(&m);
 }
 
+/* The corner normals mesh_smooth_build gives, where it computes one per
+ * vertex (a flat fan's, or a vertex whose triangles are all smooth with
+ * each other: vertex_shared), equal bit for bit the ones each corner
+ * computes alone (mesh_smooth_corners), on jars with fans, a fine side and
+ * a fillet; and the smooth corners are most of them (the shared path is
+ * taken, not only the flat one). */
+static void check_shared(const char *what, struct ms_mesh *m, double r,
+                         int least_shared)
+{
+    struct ms_chamber ch = fixture_chamber(m);
+    ms_err err;
+    struct mesh_grid *g =
+        mesh_grid_new(&ch, MESH_REACH * r, &err, msg, sizeof msg);
+    CHECK(g != NULL);
+    if (!g)
+        return;
+    CHECK(mesh_smooth_build(g, m, r) == 0);
+    double *vn = malloc(9 * (size_t)g->nt * sizeof *vn);
+    CHECK(vn && mesh_smooth_corners(g, m, r, vn) == 0);
+    long unlike = 0, bent = 0;
+    for (int i = 0; vn && i < g->nt; i++)
+        for (int k = 0; k < 3; k++) {
+            unlike += memcmp(g->t[i].vn[k], &vn[9 * i + 3 * k],
+                             sizeof g->t[i].vn[k]) != 0;
+            bent += memcmp(g->t[i].vn[k], g->t[i].n, sizeof g->t[i].n) != 0;
+        }
+    printf("  %s: %d corners, %ld bent from their face, %d of %d vertices "
+           "shared, %ld unlike\n",
+           what, 3 * g->nt, bent, g->vshared, m->nv, unlike);
+    CHECK(unlike == 0);
+    CHECK(bent > g->nt);
+    CHECK(g->vshared >= least_shared);
+    free(vn);
+    mesh_grid_free(g);
+}
+
+static void test_shared_normals(void)
+{
+    struct ms_mesh m;
+    /* the bench's jar of even triangles, 40 lid rings: 57,600 triangles of
+     * ~0.68 mm, whose side vertices (all but the lids' and rims') pass
+     * vertex_smooth_all for 5 mm media */
+    double *soup;
+    int nt;
+    CHECK(bench_mesh_cylinder(0.052, 0.052, 40, &soup, &nt) == 0);
+    CHECK(ms_mesh_build(soup, nt, &m, msg, sizeof msg) == MS_OK);
+    free(soup);
+    check_shared("even cylinder 52 x 52 mm, 57,600 triangles", &m, 0.0025,
+                 m.nv / 2);
+    ms_mesh_free(&m);
+    fixture_cylinder(50, 60, 512, &m);
+    check_shared("cylinder 50 x 60 mm, 512 segments", &m, 0.0025, 1);
+    ms_mesh_free(&m);
+    struct ms_spec s;
+    CHECK(ms_spec_defaults(&s, "emax", msg, sizeof msg) == MS_OK);
+    s.speed_rpm = 1000;
+    s.media_diameter_mm = 10;
+    s.filling_ratio = 0.3;
+    CHECK(ms_spec_resolve(&s, msg, sizeof msg) == MS_OK);
+    fixture_surface(&s, 1024, 0, &m);
+    check_shared("Emax stadium, 1024 segments", &m, 0.005, 1);
+    ms_mesh_free(&m);
+    fillet_box(&m);
+    check_shared("box with a 4 mm fillet", &m, 0.0025, 0);
+    ms_mesh_free(&m);
+}
+
 int main(void)
 {
+    RUN(test_shared_normals);
     RUN(test_smooth_rule);
     RUN(test_smooth_eval);
     RUN(test_smooth_foot);
