@@ -72,4 +72,18 @@ static inline void fixture_cylinder(double dmm, double lmm, int segments,
     fixture_surface(&s, segments, 0, m);
 }
 
+/* The Emax jar (its stadium, the bench's mesh-stadium charge: 10 mm media,
+ * 0.3 filling, 1000 rpm) as a mesh of `segments` pieces per turn. */
+static inline void fixture_emax_stadium(int segments, struct ms_mesh *m)
+{
+    char msg[256];
+    struct ms_spec s;
+    CHECK(ms_spec_defaults(&s, "emax", msg, sizeof msg) == MS_OK);
+    s.speed_rpm = 1000;
+    s.media_diameter_mm = 10;
+    s.filling_ratio = 0.3;
+    CHECK(ms_spec_resolve(&s, msg, sizeof msg) == MS_OK);
+    fixture_surface(&s, segments, 0, m);
+}
+
 #endif /* MILLSIM_TESTS_MESH_FIXTURE_H */

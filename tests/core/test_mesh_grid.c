@@ -124,14 +124,8 @@ static struct mesh_grid *grid_of(struct ms_mesh *m, double reach)
 
 static void test_jars(void)
 {
-    struct ms_spec s;
-    CHECK(ms_spec_defaults(&s, "emax", msg, sizeof msg) == MS_OK);
-    s.speed_rpm = 1000;
-    s.media_diameter_mm = 10;
-    s.filling_ratio = 0.3;
-    CHECK(ms_spec_resolve(&s, msg, sizeof msg) == MS_OK);
     struct ms_mesh m;
-    fixture_surface(&s, 4096, 0, &m);
+    fixture_emax_stadium(4096, &m);
     struct mesh_grid *g = grid_of(&m, MESH_REACH * 5e-3);
     if (g)
         check_lists("Emax stadium, 4096 segments, 10 mm media", g);

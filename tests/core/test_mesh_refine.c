@@ -695,13 +695,7 @@ static void test_shared_normals(void)
     fixture_cylinder(50, 60, 512, &m);
     check_shared("cylinder 50 x 60 mm, 512 segments", &m, 0.0025, 1);
     ms_mesh_free(&m);
-    struct ms_spec s;
-    CHECK(ms_spec_defaults(&s, "emax", msg, sizeof msg) == MS_OK);
-    s.speed_rpm = 1000;
-    s.media_diameter_mm = 10;
-    s.filling_ratio = 0.3;
-    CHECK(ms_spec_resolve(&s, msg, sizeof msg) == MS_OK);
-    fixture_surface(&s, 1024, 0, &m);
+    fixture_emax_stadium(1024, &m);
     check_shared("Emax stadium, 1024 segments", &m, 0.005, 1);
     ms_mesh_free(&m);
     fillet_box(&m);
