@@ -48,15 +48,12 @@ static void tri_cells(const struct mesh_grid *g, int i, int c0[3], int c1[3])
     }
 }
 
-/* Does triangle i come within reach of some point of cell (x, y, z)? A
- * conservative test: within reach plus the cell's half diagonal of the
- * cell's centre. Long thin triangles (a lid's fan) are so listed only
+/* Does triangle i come within reach of some point of the cell of centre
+ * c? A conservative test: within reach plus the cell's half diagonal of
+ * the cell's centre. Long thin triangles (a lid's fan) are so listed only
  * where they are, not over their whole bounding box. */
-static int tri_near_cell(const struct mesh_grid *g, int i, int x, int y, int z)
+static int tri_near_cell(const struct mesh_grid *g, int i, const double c[3])
 {
-    const double c[3] = {g->glo[0] + (x + 0.5) * g->h,
-                         g->glo[1] + (y + 0.5) * g->h,
-                         g->glo[2] + (z + 0.5) * g->h};
     const struct mtri *t = &g->t[i];
     double lim = g->reach + 0.8660254037844387 * g->h; /* sqrt(3)/2 */
     /* The bound decides most cells without the closest point: beyond lim
@@ -211,7 +208,7 @@ static int cell_near(const struct mesh_grid *g, int i, const int idx[3],
     const double w[3] = {p[0] - gc[0], p[1] - gc[1], p[2] - gc[2]};
     if (vdot(w, w) <= ri2)
         return 1;
-    return tri_near_cell(g, i, idx[0], idx[1], idx[2]);
+    return tri_near_cell(g, i, p);
 }
 
 /* The listings of triangle i in the n cells from cell c, stride apart:
